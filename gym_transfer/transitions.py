@@ -1,0 +1,455 @@
+"""The one container every stage speaks: a batch of transitions (s, a, r, s').
+
+Data flow of the package: env → :func:`collect_transitions` → :class:`Transitions`
+→ :class:`~gym_transfer.InterTaskMapping` → transferred :class:`Transitions` in the
+target task → LSPI or an SB3 replay buffer.
+
+A :class:`Transitions` maps one-to-one onto SB3's ``ReplayBuffer.add`` (``done`` is
+``terminated``; ``truncated`` becomes ``infos["TimeLimit.truncated"]``) and onto
+offline-RL datasets (D4RL/Minari keep terminations and truncations apart too).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+from gym_transfer._validation import check_positive_int, check_random_state, param_error
+
+__all__ = ["Transitions", "collect_transitions", "Policy"]
+
+#: A policy: a callable ``obs (d_s,) -> action`` or any object with an SB3-like
+#: ``predict(obs, deterministic=True) -> (action, state)`` method.
+Policy = Callable[[np.ndarray], Any] | Any
+
+_FORMAT = "gym_transfer.Transitions"
+_FORMAT_VERSION = 1
+_ARRAYS = ("obs", "actions", "rewards", "next_obs", "terminated", "truncated", "action_values")
+
+
+@dataclass(frozen=True, eq=False)
+class Transitions:
+    """A batch of ``n`` transitions from one environment.
+
+    Parameters
+    ----------
+    obs : ndarray of shape (n, d_s)
+        States the actions were taken in.
+    actions : ndarray of shape (n,)
+        Discrete action indices in ``[0, n_actions)``.
+    rewards : ndarray of shape (n,)
+        Rewards received.
+    next_obs : ndarray of shape (n, d_s)
+        The states reached (the real final observation at episode ends).
+    terminated : ndarray of shape (n,), bool
+        True where ``next_obs`` is absorbing (the MDP ended).
+    truncated : ndarray of shape (n,), bool
+        True where the episode was cut by a time limit (``next_obs`` is not absorbing).
+    action_values : ndarray of shape (n_actions,)
+        The physical value of each discrete action (e.g. ``[-1, 0, 1]`` for Mountain
+        Car's throttle); :meth:`triplets` writes actions as these values.
+
+    Notes
+    -----
+    Arrays are copied to canonical dtypes (float64, int64, bool) and validated: equal
+    lengths, consistent widths, finite values, actions in range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gym_transfer import Transitions
+    >>> t = Transitions(obs=np.zeros((2, 1)), actions=[0, 1], rewards=[0.0, 1.0],
+    ...                 next_obs=np.ones((2, 1)), terminated=[False, True],
+    ...                 truncated=[False, False], action_values=[-1.0, 1.0])
+    >>> len(t), t.triplets().tolist()
+    (2, [[0.0, -1.0, 1.0], [0.0, 1.0, 1.0]])
+    """
+
+    obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    next_obs: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    action_values: np.ndarray
+
+    def __post_init__(self) -> None:
+        owner = "Transitions"
+        conv = {
+            "obs": np.float64,
+            "next_obs": np.float64,
+            "rewards": np.float64,
+            "action_values": np.float64,
+        }
+        arrays: dict[str, np.ndarray] = {}
+        for name in _ARRAYS:
+            value = getattr(self, name)
+            try:
+                if name in conv:
+                    arr = np.array(value, dtype=conv[name], copy=True)
+                elif name == "actions":
+                    raw = np.asarray(value)
+                    if raw.size and not (
+                        np.issubdtype(raw.dtype, np.integer)
+                        or (np.issubdtype(raw.dtype, np.floating) and np.all(raw == np.round(raw)))
+                    ):
+                        raise param_error(name, owner, "integer action indices", f"dtype {raw.dtype}", TypeError)
+                    arr = np.array(raw, dtype=np.int64, copy=True)
+                else:
+                    raw = np.asarray(value)
+                    if raw.size and raw.dtype != np.bool_ and not np.all(np.isin(raw, (0, 1))):
+                        raise param_error(name, owner, "booleans", f"values {np.unique(raw)[:5]}")
+                    arr = np.array(raw, dtype=np.bool_, copy=True)
+            except (TypeError, ValueError) as exc:
+                if str(exc).startswith("The '"):
+                    raise
+                raise param_error(name, owner, "array-like", type(value).__name__, TypeError) from exc
+            object.__setattr__(self, name, arr)
+            arrays[name] = arr
+
+        obs, next_obs = arrays["obs"], arrays["next_obs"]
+        if obs.ndim == 1:  # a batch of scalar states
+            obs = obs.reshape(-1, 1)
+            object.__setattr__(self, "obs", obs)
+        if next_obs.ndim == 1:
+            next_obs = next_obs.reshape(-1, 1)
+            object.__setattr__(self, "next_obs", next_obs)
+        if obs.ndim != 2:
+            raise param_error("obs", owner, "of shape (n, d_s)", f"shape {obs.shape}")
+        if next_obs.shape != obs.shape:
+            raise param_error("next_obs", owner, f"of the same shape as obs {obs.shape}", f"shape {next_obs.shape}")
+        n = obs.shape[0]
+        for name in ("actions", "rewards", "terminated", "truncated"):
+            a = arrays[name]
+            if a.shape != (n,):
+                raise param_error(name, owner, f"of shape ({n},) like obs", f"shape {a.shape}")
+        av = arrays["action_values"]
+        if av.ndim != 1 or av.size == 0:
+            raise param_error("action_values", owner, "a non-empty 1-D array", f"shape {av.shape}")
+        for name in ("obs", "next_obs", "rewards", "action_values"):
+            a = getattr(self, name)
+            if not np.all(np.isfinite(a)):
+                bad = int(a.size - np.count_nonzero(np.isfinite(a)))
+                raise param_error(name, owner, "finite (no NaN or inf)", f"{bad} non-finite values")
+        acts = arrays["actions"]
+        if acts.size and (acts.min() < 0 or acts.max() >= av.size):
+            raise param_error(
+                "actions", owner, f"action indices in [0, {av.size})", f"values in [{acts.min()}, {acts.max()}]"
+            )
+        for name in _ARRAYS:
+            getattr(self, name).setflags(write=False)
+
+    # ------------------------------------------------------------------ basics
+    def __len__(self) -> int:
+        return int(self.obs.shape[0])
+
+    def __repr__(self) -> str:
+        return (
+            f"Transitions(n={len(self)}, obs_dim={self.obs_dim}, n_actions={self.n_actions}, "
+            f"terminated={int(self.terminated.sum())}, truncated={int(self.truncated.sum())})"
+        )
+
+    @property
+    def obs_dim(self) -> int:
+        """Dimension d_s of the states."""
+        return int(self.obs.shape[1])
+
+    @property
+    def n_actions(self) -> int:
+        """Number of discrete actions of the environment the samples came from."""
+        return int(self.action_values.size)
+
+    @property
+    def triplet_dim(self) -> int:
+        """Width 2·d_s + 1 of :meth:`triplets`."""
+        return 2 * self.obs_dim + 1
+
+    @property
+    def dones(self) -> np.ndarray:
+        """``terminated | truncated`` (episode boundaries), shape (n,)."""
+        return self.terminated | self.truncated
+
+    def __getitem__(self, index: int | slice | Sequence[int] | np.ndarray) -> Transitions:
+        """Select transitions by slice, integer array or boolean mask (always a batch)."""
+        if isinstance(index, int | np.integer):
+            index = [int(index)]
+        return Transitions(
+            obs=self.obs[index],
+            actions=self.actions[index],
+            rewards=self.rewards[index],
+            next_obs=self.next_obs[index],
+            terminated=self.terminated[index],
+            truncated=self.truncated[index],
+            action_values=self.action_values,
+        )
+
+    def __add__(self, other: Transitions) -> Transitions:
+        return Transitions.concatenate([self, other])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Transitions):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in _ARRAYS)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @classmethod
+    def concatenate(cls, parts: Sequence[Transitions]) -> Transitions:
+        """Join batches from the same environment (same width and action values)."""
+        parts = list(parts)
+        if not parts:
+            raise param_error("parts", "Transitions.concatenate", "a non-empty sequence", parts)
+        first = parts[0]
+        for i, p in enumerate(parts):
+            if not isinstance(p, Transitions):
+                raise param_error(f"parts[{i}]", "Transitions.concatenate", "a Transitions", type(p).__name__, TypeError)
+            if p.obs_dim != first.obs_dim or not np.array_equal(p.action_values, first.action_values):
+                raise param_error(
+                    f"parts[{i}]",
+                    "Transitions.concatenate",
+                    f"from the same env as parts[0] (obs_dim={first.obs_dim}, action_values={first.action_values.tolist()})",
+                    f"obs_dim={p.obs_dim}, action_values={p.action_values.tolist()}",
+                )
+        return cls(
+            **{k: np.concatenate([getattr(p, k) for p in parts]) for k in _ARRAYS if k != "action_values"},
+            action_values=first.action_values,
+        )
+
+    def triplets(self) -> np.ndarray:
+        """The (s, a, s') matrix of the paper, actions written as their action values.
+
+        Returns
+        -------
+        ndarray of shape (n, 2 * d_s + 1)
+            Columns ``[s_1..s_d, a, s'_1..s'_d]``.
+        """
+        a = self.action_values[self.actions][:, None]
+        return np.hstack([self.obs, a, self.next_obs])
+
+    # ------------------------------------------------------------- save / load
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save as an uncompressed ``.npz`` (no pickle); returns the path written.
+
+        The file is written to a temporary name and renamed, so a failed save never
+        leaves a half-written file behind.
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        meta = json.dumps({"format": _FORMAT, "version": _FORMAT_VERSION})
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, __meta__=np.array(meta), **{k: getattr(self, k) for k in _ARRAYS})
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Transitions:
+        """Load a file written by :meth:`save` (``allow_pickle=False``).
+
+        Raises
+        ------
+        ValueError
+            If the file is not a Transitions file, is truncated or corrupt, or has a
+            newer format version.
+        """
+        path = Path(path)
+        if not path.exists() and path.with_name(path.name + ".npz").exists():
+            path = path.with_name(path.name + ".npz")
+        if not path.exists():
+            raise FileNotFoundError(f"No Transitions file at {str(path)!r}.")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if "__meta__" not in data.files:
+                    raise ValueError("it has no gym_transfer metadata")
+                meta = json.loads(str(data["__meta__"]))
+                if meta.get("format") != _FORMAT:
+                    raise ValueError(f"its format is {meta.get('format')!r}, not {_FORMAT!r}")
+                if int(meta.get("version", -1)) > _FORMAT_VERSION:
+                    raise ValueError(f"its format version {meta.get('version')} is newer than {_FORMAT_VERSION}")
+                missing = [k for k in _ARRAYS if k not in data.files]
+                if missing:
+                    raise ValueError(f"arrays {missing} are missing")
+                arrays = {k: data[k] for k in _ARRAYS}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError) as exc:
+            raise ValueError(f"{str(path)!r} is not a valid gym_transfer Transitions file: {exc}") from exc
+        return cls(**arrays)
+
+    # ------------------------------------------------------------- converters
+    def to_dict(self) -> dict[str, np.ndarray]:
+        """The arrays as a dict (D4RL-style keys ``observations``, ``next_observations``, ...)."""
+        return {
+            "observations": self.obs,
+            "actions": self.actions,
+            "rewards": self.rewards,
+            "next_observations": self.next_obs,
+            "terminals": self.terminated,
+            "timeouts": self.truncated,
+        }
+
+
+# ---------------------------------------------------------------------- collection
+def _check_spaces(env: gym.Env, owner: str) -> None:
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(obs_space, gym.spaces.Box) or not isinstance(act_space, gym.spaces.Discrete):
+        raise TypeError(
+            f"{owner} needs an env with a Box observation space and a Discrete action space. "
+            f"Got observation_space={obs_space} and action_space={act_space} instead."
+        )
+    if len(obs_space.shape) != 1:
+        raise TypeError(f"{owner} needs a 1-D Box observation space. Got {obs_space} instead.")
+
+
+def env_action_values(env: gym.Env) -> np.ndarray:
+    """The physical value of each discrete action: ``env.action_values`` where the env
+    defines it (our envs do), else the indices ``0..n-1`` shifted by the space's start."""
+    base = env.unwrapped
+    av = getattr(base, "action_values", None)
+    if av is None:
+        space = env.action_space
+        assert isinstance(space, gym.spaces.Discrete)
+        return np.arange(space.n, dtype=np.float64) + float(space.start)
+    return np.asarray(av, dtype=np.float64).ravel()
+
+
+def _policy_fn(policy: Policy | None, env: gym.Env, rng: np.random.Generator) -> Callable[[np.ndarray], int]:
+    if policy is None:
+        n = int(env.action_space.n)  # type: ignore[attr-defined]
+        return lambda obs: int(rng.integers(n))
+    if hasattr(policy, "predict"):
+        return lambda obs: int(np.asarray(policy.predict(obs, deterministic=True)[0]).item())
+    if callable(policy):
+        return lambda obs: int(np.asarray(policy(obs)).item())
+    raise param_error(
+        "policy", "collect_transitions", "None, a callable obs -> action or an object with predict()",
+        type(policy).__name__, TypeError,
+    )
+
+
+def collect_transitions(
+    env: gym.Env,
+    n: int,
+    policy: Policy | None = None,
+    seed: int | None = None,
+    states: Literal["episodes", "uniform"] = "episodes",
+    *,
+    low: np.ndarray | Sequence[float] | None = None,
+    high: np.ndarray | Sequence[float] | None = None,
+    progress: bool = False,
+) -> Transitions:
+    """Collect exactly ``n`` transitions from ``env``.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        Any env with a 1-D ``Box`` observation space and a ``Discrete`` action space.
+        ``states="uniform"`` also needs ``reset(options={"state": s})`` (our envs).
+    n : int
+        Number of transitions, >= 1.
+    policy : callable or object with ``predict``, optional
+        ``obs -> action`` or an SB3-like agent (its deterministic action is used). The
+        default is a uniformly random policy seeded by ``seed``.
+    seed : int, optional
+        Seeds the env's first reset, the random policy and the uniform states. Same
+        seed, same transitions.
+    states : {"episodes", "uniform"}
+        ``"episodes"``: roll out episodes from the env's start distribution, resetting on
+        termination and truncation; the recorded ``next_obs`` of the last step is the real
+        final observation. ``"uniform"``: the "random sampling scheme" of LSPI
+        experiments — each transition starts from a state drawn uniformly in
+        ``[low, high]`` (default ``env.unwrapped.sampling_bounds``) and takes one step.
+    low, high : array-like of shape (d_s,), optional
+        Bounds for ``states="uniform"``.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    Transitions
+        ``len == n``. For ``"uniform"`` each transition is marked ``truncated`` unless
+        it terminated, since its successor is not followed.
+
+    Raises
+    ------
+    TypeError
+        If the env's spaces are not Box / Discrete.
+    ValueError
+        On a bad ``n``, ``states`` or bounds.
+    """
+    owner = "collect_transitions"
+    _check_spaces(env, owner)
+    n = check_positive_int(n, "n", owner)
+    if states not in ("episodes", "uniform"):
+        raise param_error("states", owner, "one of 'episodes', 'uniform'", states)
+    rng = check_random_state(seed, "seed", owner)
+    act = _policy_fn(policy, env, rng)
+    d = int(env.observation_space.shape[0])  # type: ignore[index]
+    obs_buf = np.empty((n, d))
+    next_buf = np.empty((n, d))
+    act_buf = np.empty(n, dtype=np.int64)
+    rew_buf = np.empty(n)
+    term_buf = np.zeros(n, dtype=bool)
+    trunc_buf = np.zeros(n, dtype=bool)
+    bar = tqdm(total=n, desc=f"collect {states}", disable=not progress, leave=False)
+
+    if states == "episodes":
+        obs, _ = env.reset(seed=None if seed is None else int(seed))
+        for i in range(n):
+            a = act(obs)
+            nxt, r, term, trunc, _ = env.step(a)
+            obs_buf[i], act_buf[i], rew_buf[i], next_buf[i] = obs, a, r, nxt
+            term_buf[i], trunc_buf[i] = term, trunc
+            obs = env.reset()[0] if (term or trunc) else nxt
+            bar.update(1)
+    else:
+        base = env.unwrapped
+        if low is None or high is None:
+            bounds = getattr(base, "sampling_bounds", None)
+            if bounds is None:
+                raise param_error(
+                    "low/high", owner, "given when the env has no 'sampling_bounds'", None
+                )
+            lo_b, hi_b = (np.asarray(b, dtype=np.float64) for b in bounds)
+        lo = np.asarray(low if low is not None else lo_b, dtype=np.float64)
+        hi = np.asarray(high if high is not None else hi_b, dtype=np.float64)
+        if lo.shape != (d,) or hi.shape != (d,) or np.any(lo > hi) or not np.all(np.isfinite(lo + hi)):
+            raise param_error("low/high", owner, f"finite arrays of shape ({d},) with low <= high", (lo, hi))
+        env.reset(seed=None if seed is None else int(seed))
+        for i in range(n):
+            s = rng.uniform(lo, hi)
+            try:
+                obs, _ = env.reset(options={"state": s})
+            except TypeError as exc:  # pragma: no cover - depends on third-party envs
+                raise TypeError(
+                    f"states='uniform' needs an env whose reset accepts options={{'state': ...}}; "
+                    f"{type(base).__name__} does not."
+                ) from exc
+            a = act(obs)
+            nxt, r, term, trunc, _ = env.step(a)
+            obs_buf[i], act_buf[i], rew_buf[i], next_buf[i] = obs, a, r, nxt
+            term_buf[i] = term
+            trunc_buf[i] = not term  # the successor is not followed: a cut, not an end
+            bar.update(1)
+    bar.close()
+    return Transitions(
+        obs=obs_buf,
+        actions=act_buf,
+        rewards=rew_buf,
+        next_obs=next_buf,
+        terminated=term_buf,
+        truncated=trunc_buf,
+        action_values=env_action_values(env),
+    )
