@@ -51,7 +51,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
-from gym_transfer._validation import check_in_range, check_positive_int, check_random_state, param_error
+from gym_transfer._validation import (
+    check_in_range,
+    check_positive_int,
+    check_random_state,
+    param_error,
+)
 from gym_transfer.transitions import Transitions
 
 __all__ = ["prefill_replay_buffer", "TransferPrefillCallback", "TransferReplayBuffer"]
