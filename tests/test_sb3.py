@@ -14,7 +14,6 @@ from gym_transfer import Transitions, collect_transitions
 from gym_transfer.sb3 import TransferPrefillCallback, TransferReplayBuffer, prefill_replay_buffer
 
 
-
 def small_net() -> dict:
     return {"net_arch": [16]}  # a fresh dict each time: SB3 adds keys to policy_kwargs in place
 
