@@ -1,1 +1,29 @@
-"""placeholder"""
+"""Agents: LSPI and its bases, SARSA(λ) with tile coding, TrLSPI, and evaluation.
+
+- :class:`LSPI` — Least-Squares Policy Iteration (Lagoudakis & Parr 2003) on a fixed
+  batch of :class:`~gym_transfer.Transitions`; :mod:`.lstdq` holds the pure solver.
+- :class:`PolynomialBasis`, :class:`RBFBasis`, :class:`OneHotBasis` — state bases ψ.
+- :class:`SarsaLambda` — on-line SARSA(λ) with a tile coder, for the source policy π*_s.
+- :class:`TrLSPI` — Algorithm 5 of Bou Ammar et al.: LSPI on samples transferred by an
+  :class:`~gym_transfer.InterTaskMapping`.
+- :func:`evaluate` — per-episode returns and lengths, vectorised through an env's
+  ``dynamics`` when it has one.
+"""
+
+from gym_transfer.agents._common import ConvergenceWarning, NotFittedError
+from gym_transfer.agents.basis import Basis, OneHotBasis, PolynomialBasis, RBFBasis, default_basis
+from gym_transfer.agents.evaluation import EvalResult, evaluate
+from gym_transfer.agents.lspi import LSPI
+
+__all__ = [
+    "LSPI",
+    "EvalResult",
+    "evaluate",
+    "Basis",
+    "PolynomialBasis",
+    "RBFBasis",
+    "OneHotBasis",
+    "default_basis",
+    "ConvergenceWarning",
+    "NotFittedError",
+]

@@ -1,0 +1,222 @@
+"""LSTDQ (Lagoudakis & Parr 2003, Fig. 5) as small pure vectorised functions.
+
+For state-action features Φ (n, K), next-state features Φ′_π under the evaluated policy
+π (rows of zeros for absorbing next states) and rewards r, LSTDQ solves A w = b with
+
+    A = Φᵀ (Φ − γ Φ′_π) + n·ridge·I,      b = Φᵀ r.
+
+Samples whose episode was *truncated* (time limit, or the one-step "uniform" sampling
+scheme) are not absorbing: their successor still has a value, so their Φ′ row stays.
+Only ``terminated`` samples get a zero row.
+
+- :func:`lstdq` — the textbook dense form, for any features.
+- :func:`lstdq_blocks` — the same A and b for the per-action block features of
+  :func:`~gym_transfer.agents.basis.action_blocks`, computed block by block from the
+  state features ψ (n, k): about ``n_actions² / 2`` times fewer flops than the dense
+  form and no (n, k·n_actions) temporaries. LSPI uses this one.
+- :func:`solve_rank_safe` — LU solve, falling back to a minimum-norm least-squares
+  solution when A is singular or ill-conditioned (an action never seen in the samples
+  leaves a zero block in A).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["lstdq", "lstdq_matrices", "lstdq_blocks", "lstdq_block_matrices", "solve_rank_safe"]
+
+
+def solve_rank_safe(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``A x = b``; on a singular or numerically singular A return the
+    minimum-norm least-squares solution instead.
+
+    LU (``scipy.linalg.solve``) is tried first; SciPy estimates the condition number
+    from the factorisation and warns when it is below machine precision, which is
+    turned into the fallback to SVD-based ``lstsq`` (``gelsd``).
+
+    Parameters
+    ----------
+    A : ndarray of shape (K, K)
+    b : ndarray of shape (K,)
+
+    Returns
+    -------
+    ndarray of shape (K,)
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
+        try:
+            x = scipy.linalg.solve(A, b, check_finite=False)
+            if np.all(np.isfinite(x)):
+                return np.asarray(x)
+        except (scipy.linalg.LinAlgError, scipy.linalg.LinAlgWarning, ValueError):
+            pass
+    x, *_ = scipy.linalg.lstsq(A, b, cond=None, check_finite=False, lapack_driver="gelsd")
+    return np.asarray(x)
+
+
+def _check_gamma(gamma: float) -> float:
+    g = float(gamma)
+    if not 0.0 <= g < 1.0:
+        raise ValueError(f"The 'gamma' parameter of lstdq must be in [0, 1). Got {gamma!r} instead.")
+    return g
+
+
+def lstdq_matrices(
+    features: np.ndarray,
+    next_features: np.ndarray,
+    rewards: np.ndarray,
+    gamma: float,
+    *,
+    ridge: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The LSTDQ system ``(A, b)`` in dense form.
+
+    Parameters
+    ----------
+    features : ndarray of shape (n, K)
+        Φ, features of the sampled (s, a).
+    next_features : ndarray of shape (n, K)
+        Φ′_π, features of (s′, π(s′)); zero rows for absorbing s′.
+    rewards : ndarray of shape (n,)
+    gamma : float in [0, 1)
+    ridge : float, default=0
+        Adds ``n * ridge * I`` to A (Tikhonov regularisation scaled with n so that its
+        strength does not depend on the sample count).
+
+    Returns
+    -------
+    A : ndarray of shape (K, K)
+    b : ndarray of shape (K,)
+    """
+    g = _check_gamma(gamma)
+    phi = np.asarray(features, dtype=np.float64)
+    nxt = np.asarray(next_features, dtype=np.float64)
+    r = np.asarray(rewards, dtype=np.float64)
+    if phi.ndim != 2 or nxt.shape != phi.shape or r.shape != (phi.shape[0],):
+        raise ValueError(
+            f"lstdq needs features (n, K), next_features of the same shape and rewards (n,). "
+            f"Got {phi.shape}, {nxt.shape} and {r.shape} instead."
+        )
+    A = phi.T @ (phi - g * nxt)
+    if ridge:
+        A[np.diag_indices_from(A)] += phi.shape[0] * float(ridge)
+    return A, phi.T @ r
+
+
+def lstdq(
+    features: np.ndarray,
+    next_features: np.ndarray,
+    rewards: np.ndarray,
+    gamma: float,
+    *,
+    ridge: float = 0.0,
+) -> np.ndarray:
+    """LSTDQ weights ``w`` with ``Q(s, a) ≈ φ(s, a) · w`` (dense form).
+
+    See :func:`lstdq_matrices` for the parameters. Returns ndarray of shape (K,).
+
+    Examples
+    --------
+    One state, one action, reward 1, self-loop: Q = 1 / (1 − γ).
+
+    >>> float(lstdq(np.ones((1, 1)), np.ones((1, 1)), np.ones(1), 0.5)[0])
+    2.0
+    """
+    A, b = lstdq_matrices(features, next_features, rewards, gamma, ridge=ridge)
+    return solve_rank_safe(A, b)
+
+
+def lstdq_block_matrices(
+    state_features: np.ndarray,
+    actions: np.ndarray,
+    rewards: np.ndarray,
+    next_state_features: np.ndarray,
+    next_actions: np.ndarray,
+    n_actions: int,
+    gamma: float,
+    *,
+    absorbing: np.ndarray | None = None,
+    ridge: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """LSTDQ ``(A, b)`` for per-action block features, from state features.
+
+    Equals :func:`lstdq_matrices` on ``action_blocks(ψ, a)`` and
+    ``action_blocks(ψ′, π(s′))`` (with zero rows where ``absorbing``), tested.
+
+    Parameters
+    ----------
+    state_features : ndarray of shape (n, k)
+        ψ(s) of the samples.
+    actions : ndarray of shape (n,), int
+    rewards : ndarray of shape (n,)
+    next_state_features : ndarray of shape (n, k)
+        ψ(s′).
+    next_actions : ndarray of shape (n,), int
+        π(s′), the evaluated policy's action at each next state.
+    n_actions : int
+    gamma : float in [0, 1)
+    absorbing : ndarray of shape (n,), bool, optional
+        True where s′ is absorbing (``terminated``): its Φ′ row is zero. Truncated
+        samples are not absorbing.
+    ridge : float, default=0
+
+    Returns
+    -------
+    A : ndarray of shape (k * n_actions, k * n_actions)
+    b : ndarray of shape (k * n_actions,)
+    """
+    g = _check_gamma(gamma)
+    psi, psi_next = state_features, next_state_features
+    n, k = psi.shape
+    A = np.zeros((n_actions * k, n_actions * k))
+    b = np.zeros(n_actions * k)
+    live = np.ones(n, dtype=bool) if absorbing is None else ~np.asarray(absorbing, dtype=bool)
+    for a in range(n_actions):
+        rows = actions == a
+        if not np.any(rows):
+            continue  # an unseen action leaves a zero block; solve_rank_safe copes
+        blk = slice(a * k, (a + 1) * k)
+        P = psi[rows]
+        A[blk, blk] += P.T @ P
+        b[blk] = P.T @ rewards[rows]
+        nxt_a = next_actions[rows]
+        live_a = live[rows]
+        N = psi_next[rows]
+        for a2 in range(n_actions):
+            sel = (nxt_a == a2) & live_a
+            if np.any(sel):
+                A[blk, a2 * k : (a2 + 1) * k] -= g * (P[sel].T @ N[sel])
+    if ridge:
+        A[np.diag_indices_from(A)] += n * float(ridge)
+    return A, b
+
+
+def lstdq_blocks(
+    state_features: np.ndarray,
+    actions: np.ndarray,
+    rewards: np.ndarray,
+    next_state_features: np.ndarray,
+    next_actions: np.ndarray,
+    n_actions: int,
+    gamma: float,
+    *,
+    absorbing: np.ndarray | None = None,
+    ridge: float = 0.0,
+) -> np.ndarray:
+    """LSTDQ weights for per-action block features; see :func:`lstdq_block_matrices`.
+
+    Returns
+    -------
+    ndarray of shape (k * n_actions,)
+        Block ``a`` holds the weights of action ``a``
+        (:func:`~gym_transfer.agents.basis.block_weights` gives the (k, n_actions) view).
+    """
+    A, b = lstdq_block_matrices(
+        state_features, actions, rewards, next_state_features, next_actions, n_actions, gamma,
+        absorbing=absorbing, ridge=ridge,
+    )
+    return solve_rank_safe(A, b)

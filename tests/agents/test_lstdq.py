@@ -1,0 +1,103 @@
+"""LSTDQ: exact on tabular problems, block form equals the dense form, rank-safe."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gym_transfer.agents.basis import OneHotBasis, action_blocks
+from gym_transfer.agents.lstdq import (
+    lstdq,
+    lstdq_block_matrices,
+    lstdq_blocks,
+    lstdq_matrices,
+    solve_rank_safe,
+)
+
+from ._chain import ChainWalk, chain_model
+
+
+def _exact_samples(P: np.ndarray, R_next: np.ndarray, reps: int = 10):
+    """Samples whose empirical model is exactly P: for each (s, a), reps samples with
+    successors in proportion to P[s, a] (probabilities are multiples of 1/reps)."""
+    n, n_a, _ = P.shape
+    s_l, a_l, s2_l = [], [], []
+    for s in range(n):
+        for a in range(n_a):
+            counts = np.rint(P[s, a] * reps).astype(int)
+            assert counts.sum() == reps
+            for s2, c in enumerate(counts):
+                s_l += [s] * c
+                a_l += [a] * c
+                s2_l += [s2] * c
+    s_arr, a_arr, s2_arr = (np.array(x) for x in (s_l, a_l, s2_l))
+    return s_arr, a_arr, R_next[s2_arr], s2_arr
+
+
+def test_lstdq_equals_closed_form_q_pi_on_chain():
+    env = ChainWalk(n_states=5, reward_states=(1, 3))
+    P, R = chain_model(env)
+    gamma = 0.9
+    pi = np.array([1, 0, 1, 1, 0])  # an arbitrary fixed policy
+    # Closed form: Q^π = R + γ P V^π, V^π(s) = Q^π(s, π(s)) -> linear system in Q.
+    n = env.n_states
+    Pi = np.zeros((n, n * 2))
+    Pi[np.arange(n), np.arange(n) * 2 + pi] = 1.0  # picks Q(s', π(s')) from vec(Q) (row-major s, a)
+    M = np.eye(n * 2) - gamma * P.reshape(n * 2, n) @ Pi
+    q_exact = np.linalg.solve(M, R.reshape(-1)).reshape(n, 2)
+
+    r_next = np.array([1.0 if s in env.reward_states else 0.0 for s in range(n)])
+    s, a, r, s2 = _exact_samples(P, r_next)
+    psi = OneHotBasis(n).phi(s[:, None].astype(float))
+    psi2 = OneHotBasis(n).phi(s2[:, None].astype(float))
+    feats = action_blocks(psi, a, 2)
+    nxt = action_blocks(psi2, pi[s2], 2)
+    w = lstdq(feats, nxt, r, gamma)
+    q_lstdq = w.reshape(2, n).T  # block a holds action a's weights
+    np.testing.assert_allclose(q_lstdq, q_exact, rtol=0, atol=1e-10)
+
+
+def test_absorbing_rows_are_zero_truncated_are_not():
+    # One state, one action, reward 1. Absorbing successor: Q = 1. Non-absorbing
+    # self-loop: Q = 1 / (1 - γ).
+    psi = np.ones((1, 1))
+    for absorbing, expected in ((True, 1.0), (False, 2.0)):
+        w = lstdq_blocks(psi, np.array([0]), np.ones(1), psi, np.array([0]), 1, 0.5, absorbing=np.array([absorbing]))
+        assert w[0] == pytest.approx(expected)
+
+
+def test_block_form_equals_dense_form():
+    rng = np.random.default_rng(0)
+    n, k, n_a = 200, 5, 3
+    psi, psi2 = rng.normal(size=(n, k)), rng.normal(size=(n, k))
+    a, a2 = rng.integers(n_a, size=n), rng.integers(n_a, size=n)
+    r = rng.normal(size=n)
+    absorbing = rng.random(n) < 0.2
+    dense_next = action_blocks(psi2, a2, n_a) * ~absorbing[:, None]
+    A_d, b_d = lstdq_matrices(action_blocks(psi, a, n_a), dense_next, r, 0.8, ridge=1e-3)
+    A_b, b_b = lstdq_block_matrices(psi, a, r, psi2, a2, n_a, 0.8, absorbing=absorbing, ridge=1e-3)
+    np.testing.assert_allclose(A_b, A_d, atol=1e-10)
+    np.testing.assert_allclose(b_b, b_d, atol=1e-10)
+
+
+def test_rank_safe_solve_with_an_unseen_action():
+    rng = np.random.default_rng(1)
+    n, k = 50, 3
+    psi = rng.normal(size=(n, k))
+    a = np.zeros(n, dtype=int)  # action 1 never taken: its block of A is all zeros
+    w = lstdq_blocks(psi, a, rng.normal(size=n), psi, a, 2, 0.9)
+    assert np.all(np.isfinite(w))
+    np.testing.assert_array_equal(w[k:], 0.0)  # minimum-norm: unseen block stays 0
+
+
+def test_solve_rank_safe_singular_matches_lstsq():
+    A = np.array([[1.0, 1.0], [1.0, 1.0]])
+    b = np.array([2.0, 2.0])
+    np.testing.assert_allclose(solve_rank_safe(A, b), [1.0, 1.0])
+
+
+def test_lstdq_shape_and_gamma_errors():
+    with pytest.raises(ValueError, match="'gamma' parameter of lstdq must be in"):
+        lstdq(np.ones((2, 1)), np.ones((2, 1)), np.ones(2), 1.0)
+    with pytest.raises(ValueError, match="lstdq needs features"):
+        lstdq(np.ones((2, 1)), np.ones((3, 1)), np.ones(2), 0.5)
