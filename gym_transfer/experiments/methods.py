@@ -1,0 +1,276 @@
+"""The method registry: what a sweep can run at each (n, seed).
+
+A method turns a :class:`RunContext` (the config, n, the run's seed, the seed's shared
+artefacts) into a :class:`Trained` (a policy and the samples it learned from). The four
+methods of the paper's comparison are registered here; variants (issue 7) register under
+new names with :func:`register_method` and then appear in the CSV, plot, table and
+verdicts like the others::
+
+    from gym_transfer.experiments import register_method, trlspi_method
+    register_method("trlspi-nearest-k5", trlspi_method("nearest", k_nearest=5),
+                    kind="transfer", description="nearest among 5, without replacement")
+
+``trlspi_method(mode, **kwargs)`` forwards ``kwargs`` to ``TrLSPI`` and records them in
+the row's ``params`` column; the run's ``kind`` decides its role in the verdicts
+("transfer" methods are tested against the "baseline" ones).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import gymnasium as gym
+
+from gym_transfer._validation import param_error
+from gym_transfer.transitions import Transitions, collect_transitions
+
+if TYPE_CHECKING:  # pragma: no cover
+    from gym_transfer.experiments.config import SweepConfig
+    from gym_transfer.experiments.pipeline import SeedArtefacts
+
+__all__ = [
+    "RunContext",
+    "Trained",
+    "MethodSpec",
+    "register_method",
+    "get_method",
+    "available_methods",
+    "random_method",
+    "trlspi_method",
+]
+
+Kind = Literal["baseline", "transfer"]
+
+
+@dataclass
+class RunContext:
+    """What a method gets for one run.
+
+    Attributes
+    ----------
+    config : SweepConfig
+    n_samples : int
+        The sample count n of this run.
+    seed : int
+        The seed index (shared artefacts belong to it).
+    run_seed : int
+        Seed of this run's own randomness, from ``seeding.run_seed``.
+    artefacts : SeedArtefacts or None
+        π*_s, χ and the source pool of this seed, loaded on first access; None for a
+        method that declared ``needs_artefacts=False``.
+    """
+
+    config: SweepConfig
+    n_samples: int
+    seed: int
+    run_seed: int
+    artefacts: SeedArtefacts | None
+
+    def make_target_env(self) -> gym.Env:
+        """A fresh target env (the training env of LSPI / TrLSPI)."""
+        return gym.make(self.config.target_env_id)
+
+
+@dataclass
+class Trained:
+    """A method's output: a policy and what it took to learn it.
+
+    Attributes
+    ----------
+    agent : object with ``predict(obs, deterministic=True)``
+    transitions : Transitions
+        The training samples LSPI saw (for the diagnostics columns).
+    lspi_time_s, sample_time_s : float
+        Wall times of LSPI and of producing the samples.
+    n_iter : int
+    converged : bool
+    extra : dict
+        Further row columns a method can fill (``diag_chi_std_mean``, ...).
+    """
+
+    agent: Any
+    transitions: Transitions
+    lspi_time_s: float
+    sample_time_s: float
+    n_iter: int
+    converged: bool
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A registered method.
+
+    Attributes
+    ----------
+    name : str
+    build : callable RunContext -> Trained
+        Must be picklable (a module-level function or a ``functools.partial`` of one) so
+        that process and Dask workers can run it.
+    kind : {"baseline", "transfer"}
+    needs_artefacts : bool
+        Whether the run needs the seed's π*_s / χ / source pool.
+    description : str
+    params : dict
+        Recorded in each row's ``params`` column.
+    """
+
+    name: str
+    build: Callable[[RunContext], Trained]
+    kind: Kind
+    needs_artefacts: bool
+    description: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+_REGISTRY: dict[str, MethodSpec] = {}
+
+
+def register_method(
+    name: str,
+    build: Callable[[RunContext], Trained] | _Builder,
+    *,
+    kind: Kind,
+    description: str,
+    needs_artefacts: bool | None = None,
+    params: Mapping[str, Any] | None = None,
+    overwrite: bool = False,
+) -> MethodSpec:
+    """Add a method to the registry and return its spec.
+
+    Parameters
+    ----------
+    name : str
+        The name used in ``SweepConfig.methods``, the CSV and ``--methods``.
+    build : callable
+        ``RunContext -> Trained``; :func:`random_method` and :func:`trlspi_method` make one.
+    kind : {"baseline", "transfer"}
+    description : str
+    needs_artefacts : bool, optional
+        Defaults to ``kind == "transfer"`` (or the builder's own declaration).
+    params : dict, optional
+        Defaults to the builder's parameters.
+    overwrite : bool
+        Replace an existing method of the same name.
+    """
+    if not isinstance(name, str) or not name or "," in name or name != name.strip():
+        raise param_error("name", "register_method", "a non-empty string without commas", name)
+    if kind not in ("baseline", "transfer"):
+        raise param_error("kind", "register_method", "one of 'baseline', 'transfer'", kind)
+    if name in _REGISTRY and not overwrite:
+        raise ValueError(f"A method named {name!r} is already registered; pass overwrite=True.")
+    if needs_artefacts is None:
+        needs_artefacts = getattr(build, "needs_artefacts", kind == "transfer")
+    if params is None:
+        params = dict(getattr(build, "params", {}))
+    spec = MethodSpec(name, build, kind, bool(needs_artefacts), description, dict(params))
+    _REGISTRY[name] = spec
+    return spec
+
+
+def get_method(name: str) -> MethodSpec:
+    """The registered spec of ``name``; ``ValueError`` naming the known methods otherwise."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ValueError(
+            f"Unknown method {name!r}. Registered methods: {', '.join(available_methods())}."
+        ) from None
+
+
+def available_methods() -> list[str]:
+    """Names of the registered methods, in registration order."""
+    return list(_REGISTRY)
+
+
+# --------------------------------------------------------------------------- builders
+@dataclass(frozen=True)
+class _Builder:
+    """Picklable ``RunContext -> Trained`` with its parameters attached."""
+
+    fn: Callable[..., Trained]
+    params: Mapping[str, Any]
+    needs_artefacts: bool
+
+    def __call__(self, ctx: RunContext) -> Trained:
+        return self.fn(ctx, **self.params)
+
+
+def _random_build(ctx: RunContext, *, states: str) -> Trained:
+    from gym_transfer.agents import LSPI
+
+    env = ctx.make_target_env()
+    t0 = time.perf_counter()
+    train = collect_transitions(env, ctx.n_samples, seed=ctx.run_seed, states=states)  # type: ignore[arg-type]
+    sample_time = time.perf_counter() - t0
+    agent = LSPI(env, random_state=ctx.run_seed, **ctx.config.lspi_kwargs)
+    t0 = time.perf_counter()
+    agent.fit(train)
+    lspi_time = time.perf_counter() - t0
+    return Trained(agent, train, lspi_time, sample_time, int(agent.n_iter_), bool(agent.converged_))
+
+
+def _trlspi_build(ctx: RunContext, *, mode: str, **trlspi_kwargs: Any) -> Trained:
+    from gym_transfer.agents import TrLSPI
+
+    art = ctx.artefacts
+    assert art is not None, "TrLSPI methods declare needs_artefacts=True"
+    env = ctx.make_target_env()
+    # The first n samples of the seed's π*_s pool: a longer pool (a wider grid) keeps the
+    # same prefix, so the run at n does not change when the grid is extended.
+    source = art.source_pool[: ctx.n_samples]
+    kwargs = {**ctx.config.lspi_kwargs, **ctx.config.trlspi_kwargs, **trlspi_kwargs}
+    agent = TrLSPI(
+        env, art.mapping, source_samples=source, n_transfer=ctx.n_samples, mode=mode,
+        random_state=ctx.run_seed, **kwargs,
+    )
+    t0 = time.perf_counter()
+    agent.learn()
+    lspi_time = time.perf_counter() - t0
+    # TrLSPI.learn maps the samples and runs LSPI in one call; the transfer's share is
+    # reported separately where the agent records it.
+    sample_time = float(getattr(agent, "transfer_time_", float("nan")))
+    extra: dict[str, Any] = {}
+    std = getattr(agent, "transfer_std_", None)
+    if std is not None:
+        import numpy as np
+
+        extra["diag_chi_std_mean"] = float(np.mean(std))
+    return Trained(
+        agent, agent.transferred_, lspi_time, sample_time, int(agent.n_iter_),
+        bool(getattr(agent, "converged_", True)), extra,
+    )
+
+
+def random_method(states: Literal["uniform", "episodes"]) -> _Builder:
+    """Builder: LSPI on ``n`` random-action target samples (``collect_transitions(states=...)``)."""
+    return _Builder(_random_build, {"states": states}, needs_artefacts=False)
+
+
+def trlspi_method(mode: str = "nearest", **trlspi_kwargs: Any) -> _Builder:
+    """Builder: TrLSPI on ``n`` samples of π*_s mapped by the seed's χ.
+
+    ``trlspi_kwargs`` go to ``TrLSPI`` (JSON-serialisable values, recorded in ``params``).
+    """
+    return _Builder(_trlspi_build, {"mode": mode, **trlspi_kwargs}, needs_artefacts=True)
+
+
+register_method(
+    "random-uniform", random_method("uniform"), kind="baseline",
+    description="LSPI on n one-step samples from uniformly drawn states, random actions",
+)
+register_method(
+    "random-episodes", random_method("episodes"), kind="baseline",
+    description="LSPI on n samples of random-policy episodes from the start distribution",
+)
+register_method(
+    "trlspi-nearest", trlspi_method("nearest"), kind="transfer",
+    description="TrLSPI: χ-mapped π*_s samples replaced by the nearest real target samples",
+)
+register_method(
+    "trlspi-simulate", trlspi_method("simulate"), kind="transfer",
+    description="TrLSPI: χ-mapped state and action, successor from the target env as a generative model",
+)

@@ -1,0 +1,170 @@
+"""The tidy CSV of a sweep: one row per (method, n_samples, seed) run.
+
+Rows are appended (and flushed) as runs finish, so an interrupted sweep loses at most the
+runs in flight; :func:`read_rows` reads them back with their types, and
+:func:`finished_keys` tells a resumed sweep what to skip. A file written with an older
+column list is read with the missing columns empty (NaN) and rewritten in the current
+schema on the next append.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+__all__ = ["COLUMNS", "COLUMN_DOCS", "RunKey", "append_rows", "read_rows", "finished_keys", "run_key"]
+
+RunKey = tuple[str, int, int]
+
+# name -> (type, meaning). The order is the CSV's column order; docs/experiments.md
+# reproduces this table.
+COLUMN_DOCS: dict[str, tuple[type, str]] = {
+    "method": (str, "method name in the registry (e.g. 'trlspi-nearest')"),
+    "kind": (str, "'baseline' (LSPI on random samples) or 'transfer' (TrLSPI)"),
+    "n_samples": (int, "samples given to LSPI / TrLSPI"),
+    "seed": (int, "seed index (pairs runs across methods)"),
+    "control_steps": (float, "mean control steps over the evaluation episodes, capped at max_control_steps"),
+    "control_steps_std": (float, "standard deviation of control steps over the evaluation episodes"),
+    "control_steps_median": (float, "median control steps over the evaluation episodes"),
+    "capped_frac": (float, "fraction of evaluation episodes that reached the cap"),
+    "mean_return": (float, "mean undiscounted return of the evaluation episodes"),
+    "eval_episodes": (int, "number of evaluation episodes"),
+    "lspi_iterations": (int, "LSPI policy iterations (n_iter_)"),
+    "converged": (bool, "LSPI met its tolerance before max_iter"),
+    "lspi_time_s": (float, "wall time of LSPI (TrLSPI: including the transfer of samples)"),
+    "sample_time_s": (float, "wall time of collecting / transferring the training samples"),
+    "chi_fit_time_s": (float, "wall time of fitting χ for this seed (NaN for baselines)"),
+    "eval_time_s": (float, "wall time of the evaluation"),
+    "run_time_s": (float, "wall time of the whole run"),
+    "n_train": (int, "training transitions LSPI saw"),
+    "diag_n_distinct": (int, "distinct (s, a, s') training triplets"),
+    "diag_distinct_frac": (float, "diag_n_distinct / n_train"),
+    "diag_action_share_min": (float, "share of the least used action (0.5 is balanced for 2 actions)"),
+    "diag_state_spread_mean": (float, "mean over state dims of std(train states) / std(uniform sampling box)"),
+    "diag_state_spread_min": (float, "min over state dims of the same ratio"),
+    "diag_pool_coverage": (float, "fraction of χ's target pool present in the training set (transfer only)"),
+    "diag_chi_std_mean": (float, "mean SPGP predictive std of χ over the mapped source triplets (if known)"),
+    "params": (str, "JSON of the method's parameters (variants of issue 7)"),
+    "error": (str, "empty, or the exception of a failed run (such runs are retried on resume)"),
+    "version": (str, "gym_transfer version that produced the row"),
+}
+COLUMNS: tuple[str, ...] = tuple(COLUMN_DOCS)
+
+
+def run_key(row: Mapping[str, Any]) -> RunKey:
+    """The identity of a run: ``(method, n_samples, seed)``."""
+    return (str(row["method"]), int(row["n_samples"]), int(row["seed"]))
+
+
+def _format(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return str(value)
+
+
+def _parse(text: str, typ: type) -> Any:
+    if typ is str:
+        return text
+    if text == "":
+        return math.nan if typ is not bool else False
+    if typ is bool:
+        return text in ("1", "True", "true")
+    if typ is int:
+        return int(float(text))
+    return float(text)
+
+
+def _header(path: Path) -> list[str] | None:
+    if not path.exists() or path.stat().st_size == 0:
+        return None
+    with path.open(newline="") as fh:
+        return next(csv.reader(fh), None)
+
+
+def append_rows(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]]) -> None:
+    """Append rows to the CSV at ``path`` (creating it with a header), then flush.
+
+    Keys outside :data:`COLUMNS` are a ``ValueError``; missing keys are written empty.
+    """
+    path = Path(path)
+    rows = list(rows)
+    for row in rows:
+        extra = set(row) - set(COLUMNS)
+        if extra:
+            raise ValueError(f"Row has columns outside the CSV schema: {sorted(extra)}.")
+    header = _header(path)
+    if header is not None and header != list(COLUMNS):
+        _rewrite(path, read_rows(path))  # an older schema: migrate before appending
+        header = list(COLUMNS)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a", newline="") as fh:
+        writer = csv.writer(fh)
+        if header is None:
+            writer.writerow(COLUMNS)
+        for row in rows:
+            writer.writerow([_format(row.get(c)) for c in COLUMNS])
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _rewrite(path: Path, rows: list[dict[str, Any]]) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(COLUMNS)
+        for row in rows:
+            writer.writerow([_format(row.get(c)) for c in COLUMNS])
+    os.replace(tmp, path)
+
+
+def read_rows(path: str | os.PathLike[str], *, latest_only: bool = True) -> list[dict[str, Any]]:
+    """Read a sweep CSV back with typed values.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV. A missing file gives ``[]``.
+    latest_only : bool
+        Keep only the last row of each ``(method, n_samples, seed)`` (a failed run retried
+        on resume appears twice).
+
+    Raises
+    ------
+    ValueError
+        If the file lacks the identity columns (not a sweep CSV).
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        fields = reader.fieldnames or []
+        missing = {"method", "n_samples", "seed"} - set(fields)
+        if missing:
+            raise ValueError(f"{path} is not a sweep CSV: it lacks columns {sorted(missing)}.")
+        rows = []
+        for raw in reader:
+            row: dict[str, Any] = {}
+            for c, (typ, _) in COLUMN_DOCS.items():
+                row[c] = _parse(raw.get(c) or "", typ)
+            rows.append(row)
+    if not latest_only:
+        return rows
+    last: dict[RunKey, dict[str, Any]] = {}
+    for row in rows:
+        last[run_key(row)] = row
+    return list(last.values())
+
+
+def finished_keys(path: str | os.PathLike[str]) -> set[RunKey]:
+    """Runs with a row and no error: a resumed sweep skips these."""
+    return {run_key(r) for r in read_rows(path) if not r["error"]}
