@@ -1,0 +1,143 @@
+"""Seed a DQN's replay buffer with samples transferred from Mountain Car to Pole Swing-Up.
+
+The pipeline, top to bottom:
+
+1. fit the inter-task mapping χ (Bou Ammar et al.) from random-policy samples of both
+   tasks, or load a saved one (``--mapping PATH``);
+2. draw source samples TrLSPI-style: from a SARSA(λ) policy learned on Mountain Car when
+   ``gym_transfer.agents.SarsaLambda`` is available, else the mapping's own source samples;
+3. transfer them into Pole Swing-Up with χ and print how varied they are;
+4. prefill a DQN's replay buffer with them and train it;
+5. evaluate the greedy policy (control steps = episode length, capped at 3000).
+
+Run it (about a minute with the defaults on one core)::
+
+    python examples/sb3_prefill.py
+    python examples/sb3_prefill.py --save-mapping mc_to_psu   # fit once, keep χ
+    python examples/sb3_prefill.py --mapping mc_to_psu --timesteps 20000
+
+``learning_starts`` counts environment steps taken, not samples in the buffer: the DQN
+below uses ``learning_starts=0`` so it trains on the transferred samples from its first
+step (SB3's default, 100, would leave them unused for 100 random steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import DQN
+
+import gym_transfer
+from gym_transfer import Transitions, collect_transitions
+from gym_transfer.sb3 import prefill_replay_buffer
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--mapping", help="load a mapping saved with InterTaskMapping.save instead of fitting one")
+    p.add_argument("--save-mapping", help="save the fitted mapping to this path")
+    p.add_argument("--n-source", type=int, default=5000, help="random Mountain Car samples to fit χ on")
+    p.add_argument("--n-target", type=int, default=2000, help="random Pole Swing-Up samples to fit χ on")
+    p.add_argument("--n-transfer", type=int, default=2000, help="source samples to transfer")
+    p.add_argument("--sarsa-episodes", type=int, default=50, help="SARSA(λ) episodes on Mountain Car")
+    p.add_argument("--timesteps", type=int, default=5000, help="DQN environment steps")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    return p.parse_args(argv)
+
+
+def get_mapping(args: argparse.Namespace, source: gym.Env, target: gym.Env):
+    if args.mapping:
+        return gym_transfer.InterTaskMapping.load(args.mapping)
+    t0 = time.perf_counter()
+    mapping = gym_transfer.InterTaskMapping(random_state=args.seed, verbose=0).fit(
+        collect_transitions(source, args.n_source, seed=args.seed),
+        collect_transitions(target, args.n_target, seed=args.seed),
+    )
+    print(f"fitted χ on {args.n_source} source / {args.n_target} target samples in {time.perf_counter() - t0:.1f} s")
+    if args.save_mapping:
+        print(f"saved χ to {mapping.save(args.save_mapping)}")
+    return mapping
+
+
+def source_samples(args: argparse.Namespace, source: gym.Env, mapping) -> Transitions:
+    """TrLSPI's source samples: greedy runs of a (near-)optimal source policy π*_s."""
+    agents = importlib.import_module("gym_transfer.agents")
+    if hasattr(agents, "SarsaLambda"):
+        sarsa = agents.SarsaLambda(source, random_state=args.seed).learn(total_episodes=args.sarsa_episodes)
+        print(f"SARSA(λ) trained for {args.sarsa_episodes} Mountain Car episodes")
+        return collect_transitions(source, args.n_transfer, policy=sarsa, seed=args.seed)
+    print("gym_transfer.agents.SarsaLambda is not available: transferring the mapping's random source samples")
+    return mapping.source_[: args.n_transfer]
+
+
+def describe(t: Transitions) -> str:
+    distinct = len(np.unique(np.hstack([t.obs, t.actions[:, None]]), axis=0))
+    share = np.bincount(t.actions, minlength=t.n_actions) / len(t)
+    return (
+        f"{len(t)} samples, {distinct} distinct, action shares {np.round(share, 2).tolist()}, "
+        f"state std {np.round(t.obs.std(axis=0), 3).tolist()}"
+    )
+
+
+def evaluate(model: DQN, env: gym.Env, n_episodes: int, seed: int) -> np.ndarray:
+    """Greedy episode lengths (control steps); the env's TimeLimit caps them at 3000."""
+    agents = importlib.import_module("gym_transfer.agents")
+    if hasattr(agents, "evaluate"):
+        return np.asarray(agents.evaluate(model, env, n_episodes=n_episodes, seed=seed).lengths)
+    lengths = []
+    for i in range(n_episodes):
+        obs, _ = env.reset(seed=seed + i)
+        done, steps = False, 0
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, _ = env.step(int(action))
+            done, steps = terminated or truncated, steps + 1
+        lengths.append(steps)
+    return np.array(lengths)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    source = gym.make("gym_transfer/MountainCar-v0")
+    target = gym.make("PoleSwingUp-v0")
+
+    mapping = get_mapping(args, source, target)
+    src = source_samples(args, source, mapping)
+    print("source     :", describe(src))
+    transferred = mapping.transfer(src, random_state=args.seed)
+    print("transferred:", describe(transferred))
+
+    model = DQN(
+        "MlpPolicy",
+        target,
+        learning_starts=0,  # counts env steps, not buffer size: train on the prefilled samples at once
+        buffer_size=100_000,
+        learning_rate=2.3e-3,
+        batch_size=64,
+        train_freq=256,
+        gradient_steps=128,
+        target_update_interval=10,
+        exploration_fraction=0.16,
+        exploration_final_eps=0.04,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=args.seed,
+        device="cpu",
+    )
+    n = prefill_replay_buffer(model, transferred)
+    print(f"prefilled the replay buffer with {n} transferred samples")
+    t0 = time.perf_counter()
+    model.learn(args.timesteps)
+    print(f"trained DQN for {args.timesteps} env steps in {time.perf_counter() - t0:.1f} s")
+    lengths = evaluate(model, target, args.eval_episodes, seed=10_000 + args.seed)
+    print(f"greedy policy: mean control steps {lengths.mean():.1f} over {len(lengths)} episodes (cap 3000)")
+
+
+if __name__ == "__main__":
+    main()
