@@ -81,23 +81,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 # ------------------------------------------------------------------ evaluation
-def greedy_lengths(model: DQN, env: gym.Env, n: int, seed: int, cap: int = CAP) -> np.ndarray:
-    """Control steps of ``n`` greedy episodes, run in lockstep through the env's vectorised
-    ``dynamics`` (the function ``step`` uses), from start states drawn by ``reset``."""
-    base = env.unwrapped
-    states = np.stack([env.reset(seed=seed + i)[0] for i in range(n)])
-    lengths = np.zeros(n, dtype=np.int64)
-    alive = np.ones(n, dtype=bool)
-    for _ in range(cap):
-        idx = np.flatnonzero(alive)
-        actions, _ = model.predict(states[idx], deterministic=True)
-        nxt, _, terminated = base.dynamics(states[idx], np.asarray(actions))
-        states[idx] = nxt
-        lengths[idx] += 1
-        alive[idx[terminated]] = False
-        if not alive.any():
-            break
-    return lengths
+def greedy_lengths(model: DQN, env: gym.Env, n: int, seed: int) -> np.ndarray:
+    """Control steps of ``n`` greedy episodes (``gym_transfer.evaluate``: lockstep through
+    the env's vectorised ``dynamics``, capped at the env's 3000-step limit)."""
+    return np.asarray(gym_transfer.evaluate(model, env, n_episodes=n, seed=seed).lengths)
 
 
 class ControlStepsCallback(BaseCallback):

@@ -301,3 +301,42 @@ def test_unsuitable_buffer_rejected_untouched(samples, kwargs, kind, match):
 def test_bad_remainder_value(samples):
     with pytest.raises(ValueError, match="'remainder' parameter of prefill_replay_buffer must be one of"):
         prefill_replay_buffer(dqn(cartpole()), samples, remainder="pad")  # type: ignore[arg-type]
+
+
+def test_transfer_buffer_with_vec_env_takes_any_count(samples):
+    env = make_vec_env("CartPole-v1", n_envs=3, seed=0)
+    model = dqn(env, replay_buffer_class=TransferReplayBuffer, replay_buffer_kwargs={"random_state": 0})
+    t = samples[:119]  # not a multiple of n_envs: the transfer store has no n_envs axis
+    assert prefill_replay_buffer(model, t) == 119
+    assert model.replay_buffer.n_transferred == 119 and model.replay_buffer.size() == 0
+    model.learn(30)
+    assert model._n_updates > 0
+    env.close()
+
+
+# ------------------------------------------------------- the package's tasks
+def test_pole_swing_up_samples_and_foreign_task():
+    target = gym.make("PoleSwingUp-v0")
+    # Uniform states mark every non-terminal sample truncated; terminal states (|θ| up to
+    # 2π/9) must pass the bounds check, since the observation space is twice the limits.
+    t = collect_transitions(target, 200, seed=0, states="uniform") + collect_transitions(target, 200, seed=1)
+    assert t.terminated.any() and t.truncated.any()
+    model = dqn(target)
+    assert prefill_replay_buffer(model, t) == 400
+    buf = model.replay_buffer
+    np.testing.assert_array_equal(buf.next_observations[:400, 0], t.next_obs)  # float64 space: no rounding
+    np.testing.assert_array_equal(buf.dones[:400, 0] * (1 - buf.timeouts[:400, 0]), t.terminated)
+    mountain_car = collect_transitions(gym.make("gym_transfer/MountainCar-v0"), 50, seed=0)
+    other = dqn(target)
+    with pytest.raises(ValueError, match=r"2 dimensions but the model's observation_space .* has 4"):
+        prefill_replay_buffer(other, mountain_car)  # untransferred source samples
+    assert_untouched(other.replay_buffer)
+
+
+def test_docstring_examples():
+    import doctest
+
+    import gym_transfer.sb3
+
+    result = doctest.testmod(gym_transfer.sb3, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 5 and result.failed == 0
