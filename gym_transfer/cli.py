@@ -1,0 +1,339 @@
+"""Command line of gym-transfer: ``gym-transfer <command>`` or ``python -m gym_transfer``.
+
+Commands
+--------
+reproduce     run (or resume) the paper's Section 6 sweep and write CSV, PNG and table
+report        rewrite the report of an existing sweep directory
+fit-mapping   fit χ (MountainCar -> PoleSwingUp) on random samples and save it
+evaluate      evaluate a saved LSPI / SARSA(λ) agent
+
+Examples::
+
+    python -m gym_transfer reproduce --seeds 10 --out results/ --n-jobs 2
+    gym-transfer reproduce --seeds 3 --grid 1000:4000:1000 --eval-episodes 5 --out results/small
+    gym-transfer reproduce --backend dask --scheduler tcp://10.0.0.5:8786 --out /shared/results
+    gym-transfer fit-mapping --out chi_mc_psu --seed 0
+    gym-transfer evaluate lspi_agent.npz --episodes 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["main", "build_parser"]
+
+
+# ------------------------------------------------------------------ argument types
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _n_jobs(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-zero integer (-1 = all cores), got {text!r}") from None
+    if v == 0:
+        raise argparse.ArgumentTypeError("expected a non-zero integer (-1 = all cores), got 0")
+    return v
+
+
+def _grid(text: str) -> tuple[int, ...]:
+    from gym_transfer.experiments.config import parse_grid
+
+    try:
+        return parse_grid(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _methods(text: str) -> tuple[str, ...]:
+    from gym_transfer.experiments.methods import available_methods
+
+    known = available_methods()
+    if text.strip() == "all":
+        return tuple(known)
+    names = tuple(dict.fromkeys(p.strip() for p in text.split(",") if p.strip()))
+    unknown = [n for n in names if n not in known]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(
+            f"unknown method(s) {', '.join(map(repr, unknown)) or repr(text)}; choose from "
+            f"{', '.join(known)} (comma-separated) or 'all'"
+        )
+    return names
+
+
+def _json_dict(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"max_iter\": 30}}', got {text!r} ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"max_iter\": 30}}', got {text!r}")
+    return value
+
+
+def _backend(text: str) -> str:
+    from gym_transfer.experiments.sweep import available_backends
+
+    if text not in available_backends():
+        raise argparse.ArgumentTypeError(f"unknown backend {text!r}; choose from {', '.join(available_backends())}")
+    return text
+
+
+# ------------------------------------------------------------------ parser
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``gym-transfer`` (every flag documented in ``--help``)."""
+    from gym_transfer.experiments.config import DEFAULT_METHODS
+
+    parser = argparse.ArgumentParser(
+        prog="gym-transfer",
+        description="Transfer between RL tasks with a learned sparse-coded inter-task mapping "
+        "(Bou Ammar et al.): reproduce the paper's experiment, fit χ, evaluate agents.",
+        formatter_class=_Formatter,
+    )
+    from gym_transfer import __version__
+
+    parser.add_argument("--version", action="version", version=f"gym-transfer {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    # reproduce ---------------------------------------------------------------
+    rep = sub.add_parser(
+        "reproduce", formatter_class=_Formatter,
+        help="run or resume the paper's Fig. 5 sweep and write results.csv, fig5.png and table.md",
+        description="Run (or resume) the sweep of the paper's Section 6: for each sample count n "
+        "and seed, LSPI on n random PoleSwingUp samples against TrLSPI on n samples of π*_s mapped "
+        "by χ. Rows are appended to OUT/results.csv as runs finish; running the same command again "
+        "skips finished runs. Per-seed π*_s, χ and source pool are cached in OUT/artefacts/.",
+    )
+    rep.add_argument("--seeds", type=_positive_int, metavar="N", default=10, help="number of seeds")
+    rep.add_argument("--first-seed", type=_nonneg_int, metavar="K", default=0,
+                     help="first seed index (seeds are FIRST..FIRST+SEEDS-1); pick unused ones to tune settings")
+    rep.add_argument("--out", default="results", metavar="DIR", help="sweep directory (created if missing)")
+    rep.add_argument("--grid", type=_grid, metavar="SPEC", default="500:20000:500",
+                     help="sample counts: start:stop:step (inclusive) or a comma-separated list")
+    rep.add_argument("--methods", type=_methods, metavar="LIST", default=",".join(DEFAULT_METHODS),
+                     help="comma-separated registered methods, or 'all'")
+    rep.add_argument("--n-jobs", type=_n_jobs, metavar="N", default=1, help="parallel runs (-1: all cores; Dask: LocalCluster workers)")
+    rep.add_argument("--backend", type=_backend, metavar="NAME", default=None,
+                     help="joblib backend (loky, threading, multiprocessing, sequential, dask, or any registered); "
+                     "default: joblib's own (loky when --n-jobs != 1)")
+    rep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="address of a running Dask scheduler (with --backend dask); without it a LocalCluster is "
+                     "started. The workers must see OUT on a shared filesystem")
+    rep.add_argument("--eval-episodes", type=_positive_int, metavar="N", default=10, help="evaluation episodes per learned policy")
+    rep.add_argument("--max-steps", type=_positive_int, metavar="N", default=3000, help="cap of control steps per evaluation episode")
+    rep.add_argument("--source-samples", type=_positive_int, metavar="N", default=5000,
+                     help="random MountainCar samples that fit χ")
+    rep.add_argument("--target-samples", type=_positive_int, metavar="N", default=2000,
+                     help="random PoleSwingUp samples that fit χ (TrLSPI's 'nearest' pool)")
+    rep.add_argument("--chi-scheme", choices=("uniform", "episodes"), default="uniform",
+                     help="how χ's random samples are drawn: one step from uniform states, or random episodes")
+    rep.add_argument("--source-pool-scheme", choices=("episodes", "uniform"), default="episodes",
+                     help="how π*_s's source samples are drawn: greedy episodes, or π*_s at uniform states")
+    rep.add_argument("--sarsa-episodes", type=_positive_int, metavar="N", default=300,
+                     help="SARSA(λ) training episodes for π*_s on MountainCar")
+    rep.add_argument("--base-seed", type=_nonneg_int, metavar="N", default=0, help="SeedSequence entropy all seeds derive from")
+    rep.add_argument("--lspi-kwargs", type=_json_dict, metavar="JSON", default={}, help="JSON of extra LSPI arguments (also TrLSPI's)")
+    rep.add_argument("--trlspi-kwargs", type=_json_dict, metavar="JSON", default={}, help="JSON of extra TrLSPI arguments")
+    rep.add_argument("--mapping-kwargs", type=_json_dict, metavar="JSON", default={}, help="JSON of InterTaskMapping arguments")
+    rep.add_argument("--sarsa-kwargs", type=_json_dict, metavar="JSON", default={}, help="JSON of SarsaLambda arguments")
+    rep.add_argument("--threads-per-run", type=_positive_int, metavar="N", default=1, help="BLAS / torch threads inside each run")
+    rep.add_argument("--no-resume", action="store_true",
+                     help="recompute every run (an existing results.csv is moved to results.csv.<time>.bak)")
+    rep.add_argument("--quiet", action="store_true", help="no progress bars, no table on stdout")
+
+    # report ------------------------------------------------------------------
+    rpt = sub.add_parser(
+        "report", formatter_class=_Formatter,
+        help="rewrite summary.csv, fig5.png and table.md of a sweep directory",
+        description="Rewrite the report of a sweep directory from its results.csv.",
+    )
+    rpt.add_argument("--out", default="results", metavar="DIR", help="sweep directory holding results.csv")
+    rpt.add_argument("--quiet", action="store_true", help="do not print the table")
+
+    # fit-mapping -------------------------------------------------------------
+    fit = sub.add_parser(
+        "fit-mapping", formatter_class=_Formatter,
+        help="fit χ on random samples of both tasks and save it",
+        description="Fit the inter-task mapping χ (Section 4) on random source and target samples and "
+        "save it in the mapping's own format (no pickle).",
+    )
+    fit.add_argument("--out", required=True, metavar="PATH", help="path to save χ to")
+    fit.add_argument("--seed", type=_nonneg_int, metavar="N", default=0, help="seed of the samples and of the fit")
+    fit.add_argument("--source-env", metavar="ID", default="gym_transfer/MountainCar-v0", help="source task id")
+    fit.add_argument("--target-env", metavar="ID", default="PoleSwingUp-v0", help="target task id")
+    fit.add_argument("--source-samples", type=_positive_int, metavar="N", default=5000, help="random source samples")
+    fit.add_argument("--target-samples", type=_positive_int, metavar="N", default=2000, help="random target samples")
+    fit.add_argument("--scheme", choices=("uniform", "episodes"), default="uniform",
+                     help="how the random samples are drawn")
+    fit.add_argument("--mapping-kwargs", type=_json_dict, metavar="JSON", default={}, help="JSON of InterTaskMapping arguments")
+    fit.add_argument("--quiet", action="store_true", help="no progress output")
+
+    # evaluate ----------------------------------------------------------------
+    ev = sub.add_parser(
+        "evaluate", formatter_class=_Formatter,
+        help="evaluate a saved agent (LSPI, TrLSPI or SARSA(λ))",
+        description="Load an agent saved with .save() and report control steps (episode lengths) and returns.",
+    )
+    ev.add_argument("agent", help="path of the saved agent (.npz)")
+    ev.add_argument("--env", metavar="ID", default="PoleSwingUp-v0", help="task id to evaluate on")
+    ev.add_argument("--episodes", type=_positive_int, metavar="N", default=10, help="evaluation episodes")
+    ev.add_argument("--seed", type=_nonneg_int, metavar="N", default=0, help="seed of the first reset")
+    ev.add_argument("--max-steps", type=_positive_int, metavar="N", default=None, help="episode cap (default: the env's time limit)")
+    ev.add_argument("--json", action="store_true", help="print the result as JSON")
+    return parser
+
+
+# ------------------------------------------------------------------ commands
+def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from gym_transfer.experiments import SweepConfig, run_sweep, write_report
+
+    grid = args.grid if isinstance(args.grid, tuple) else _grid(args.grid)
+    methods = args.methods if isinstance(args.methods, tuple) else _methods(args.methods)
+    config = SweepConfig(
+        grid=grid, seeds=tuple(range(args.first_seed, args.first_seed + args.seeds)), methods=methods,
+        n_eval_episodes=args.eval_episodes, max_control_steps=args.max_steps,
+        n_source=args.source_samples, n_target=args.target_samples, chi_scheme=args.chi_scheme,
+        source_pool_scheme=args.source_pool_scheme, sarsa_episodes=args.sarsa_episodes,
+        sarsa_kwargs=args.sarsa_kwargs, lspi_kwargs=args.lspi_kwargs, mapping_kwargs=args.mapping_kwargs,
+        trlspi_kwargs=args.trlspi_kwargs, base_seed=args.base_seed,
+    )
+    result = run_sweep(
+        config, args.out, n_jobs=args.n_jobs, backend=args.backend, scheduler=args.scheduler,
+        resume=not args.no_resume, threads_per_run=args.threads_per_run, verbose=0 if args.quiet else 1,
+    )
+    files = write_report(
+        args.out, result.rows, fixed_n_window=config.fixed_n_window,
+        command="gym-transfer " + shlex.join(argv),
+    )
+    if not args.quiet:
+        print(files.markdown)
+    print(
+        f"{result.n_executed} runs computed, {result.n_skipped} reused, {result.n_failed} failed, "
+        f"in {result.wall_time_s:.1f} s. Wrote {result.csv_path}, {files.plot_png}, {files.table_md}."
+    )
+    return 1 if result.n_failed else 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from gym_transfer.experiments import SweepConfig, write_report
+    from gym_transfer.experiments.sweep import CONFIG_NAME, CSV_NAME
+
+    out = Path(args.out)
+    if not (out / CSV_NAME).exists():
+        print(f"gym-transfer report: error: no {CSV_NAME} in {out}", file=sys.stderr)
+        return 2
+    window = SweepConfig().fixed_n_window
+    cfg_path = out / CONFIG_NAME
+    if cfg_path.exists():
+        window = SweepConfig.from_dict(json.loads(cfg_path.read_text())["config"]).fixed_n_window
+    files = write_report(out, fixed_n_window=window)
+    if not args.quiet:
+        print(files.markdown)
+    print(f"Wrote {files.summary_csv}, {files.plot_png}, {files.table_md}.")
+    return 0
+
+
+def _cmd_fit_mapping(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    from gym_transfer.experiments.pipeline import fit_mapping
+
+    mapping, seconds = fit_mapping(
+        gym.make(args.source_env), gym.make(args.target_env), n_source=args.source_samples,
+        n_target=args.target_samples, scheme=args.scheme, source_seed=args.seed, target_seed=args.seed + 1,
+        random_state=args.seed, verbose=0 if args.quiet else 1, **args.mapping_kwargs,
+    )
+    path = mapping.save(args.out)
+    print(f"Fitted χ in {seconds:.1f} s; saved to {path}.")
+    return 0
+
+
+def _load_agent(path: str, env: Any) -> Any:
+    import gym_transfer.agents as agents
+
+    errors = []
+    for name in ("LSPI", "TrLSPI", "SarsaLambda"):
+        cls = getattr(agents, name, None)
+        if cls is None:
+            continue
+        try:
+            return cls.load(path, env=env)
+        except ValueError as exc:  # another format: try the next class
+            errors.append(f"{name}: {exc}")
+    raise ValueError(f"{path!r} is not a saved LSPI, TrLSPI or SarsaLambda agent ({'; '.join(errors)}).")
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    from gym_transfer.agents import evaluate
+
+    env = gym.make(args.env)
+    try:
+        agent = _load_agent(args.agent, env)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"gym-transfer evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    res = evaluate(agent, env, n_episodes=args.episodes, seed=args.seed, max_steps=args.max_steps)
+    out = {
+        "agent": args.agent, "env": args.env, "episodes": args.episodes,
+        "mean_length": float(res.mean_length), "mean_return": float(res.mean_return),
+        "lengths": [int(x) for x in res.lengths],
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{type(agent).__name__} on {args.env}: mean control steps {out['mean_length']:.1f}, "
+              f"mean return {out['mean_return']:.2f} over {args.episodes} episodes")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gym-transfer`` / ``python -m gym_transfer``; returns the exit code."""
+    import gym_transfer  # noqa: F401  (registers the environments)
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "scheduler", None) and args.backend != "dask":
+        parser.error("--scheduler needs --backend dask")
+    if args.command == "reproduce":
+        return _cmd_reproduce(args, argv)
+    if args.command == "report":
+        return _cmd_report(args)
+    if args.command == "fit-mapping":
+        return _cmd_fit_mapping(args)
+    return _cmd_evaluate(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
