@@ -276,6 +276,8 @@ class Transitions:
                 if "__meta__" not in data.files:
                     raise ValueError("it has no gym_transfer metadata")
                 meta = json.loads(str(data["__meta__"]))
+                if not isinstance(meta, dict):
+                    raise ValueError("its metadata is not a JSON object")
                 if meta.get("format") != _FORMAT:
                     raise ValueError(f"its format is {meta.get('format')!r}, not {_FORMAT!r}")
                 if int(meta.get("version", -1)) > _FORMAT_VERSION:
@@ -284,9 +286,12 @@ class Transitions:
                 if missing:
                     raise ValueError(f"arrays {missing} are missing")
                 arrays = {k: data[k] for k in _ARRAYS}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError) as exc:
+            # Inconsistent arrays (wrong dtype, shape, NaN) mean a corrupt file too.
+            return cls(**arrays)
+        except (
+            OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError
+        ) as exc:
             raise ValueError(f"{str(path)!r} is not a valid gym_transfer Transitions file: {exc}") from exc
-        return cls(**arrays)
 
     # ------------------------------------------------------------- converters
     def to_dict(self) -> dict[str, np.ndarray]:
@@ -395,6 +400,8 @@ def collect_transitions(
     if states not in ("episodes", "uniform"):
         raise param_error("states", owner, "one of 'episodes', 'uniform'", states)
     rng = check_random_state(seed, "seed", owner)
+    # The env's first reset takes an int seed; a Generator given as seed supplies one.
+    env_seed = None if seed is None else int(rng.integers(2**31)) if isinstance(seed, np.random.Generator) else int(seed)
     act = _policy_fn(policy, env, rng)
     d = int(env.observation_space.shape[0])  # type: ignore[index]
     obs_buf = np.empty((n, d))
@@ -406,7 +413,7 @@ def collect_transitions(
     bar = tqdm(total=n, desc=f"collect {states}", disable=not progress, leave=False)
 
     if states == "episodes":
-        obs, _ = env.reset(seed=None if seed is None else int(seed))
+        obs, _ = env.reset(seed=env_seed)
         for i in range(n):
             a = act(obs)
             nxt, r, term, trunc, _ = env.step(a)
@@ -427,7 +434,7 @@ def collect_transitions(
         hi = np.asarray(high if high is not None else hi_b, dtype=np.float64)
         if lo.shape != (d,) or hi.shape != (d,) or np.any(lo > hi) or not np.all(np.isfinite(lo + hi)):
             raise param_error("low/high", owner, f"finite arrays of shape ({d},) with low <= high", (lo, hi))
-        env.reset(seed=None if seed is None else int(seed))
+        env.reset(seed=env_seed)
         for i in range(n):
             s = rng.uniform(lo, hi)
             try:
@@ -437,6 +444,14 @@ def collect_transitions(
                     f"states='uniform' needs an env whose reset accepts options={{'state': ...}}; "
                     f"{type(base).__name__} does not."
                 ) from exc
+            # Envs that ignore unknown options (Gymnasium's CartPole) would silently start
+            # elsewhere: check the state was taken (float32 observations round it).
+            if i == 0 and not np.allclose(obs, s, rtol=1e-6, atol=1e-6):
+                raise TypeError(
+                    f"states='uniform' needs an env whose reset accepts options={{'state': ...}}; "
+                    f"{type(base).__name__} ignored it (asked for {s.tolist()}, started at "
+                    f"{np.asarray(obs).tolist()})."
+                )
             a = act(obs)
             nxt, r, term, trunc, _ = env.step(a)
             obs_buf[i], act_buf[i], rew_buf[i], next_buf[i] = obs, a, r, nxt

@@ -1,0 +1,325 @@
+"""Transitions (container, validation, save/load) and collect_transitions."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+import gym_transfer  # noqa: F401  (registers the envs)
+from gym_transfer.transitions import Transitions, collect_transitions, env_action_values
+
+
+def make(n: int = 5, d: int = 2, seed: int = 0, n_actions: int = 3) -> Transitions:
+    rng = np.random.default_rng(seed)
+    return Transitions(
+        obs=rng.normal(size=(n, d)),
+        actions=rng.integers(n_actions, size=n),
+        rewards=rng.normal(size=n),
+        next_obs=rng.normal(size=(n, d)),
+        terminated=rng.random(n) < 0.3,
+        truncated=rng.random(n) < 0.3,
+        action_values=np.linspace(-1, 1, n_actions),
+    )
+
+
+# ------------------------------------------------------------------ container
+def test_len_dims_and_readonly() -> None:
+    t = make(5, 2)
+    assert len(t) == 5 and t.obs_dim == 2 and t.n_actions == 3 and t.triplet_dim == 5
+    assert t.obs.dtype == np.float64 and t.actions.dtype == np.int64 and t.terminated.dtype == bool
+    with pytest.raises(ValueError, match="read-only"):
+        t.obs[0, 0] = 1.0
+    np.testing.assert_array_equal(t.dones, t.terminated | t.truncated)
+
+
+def test_inputs_are_copied() -> None:
+    obs = np.zeros((2, 1))
+    t = Transitions(obs, [0, 1], [0.0, 0.0], np.zeros((2, 1)), [False, False], [False, False], [-1.0, 1.0])
+    obs[0, 0] = 5.0
+    assert t.obs[0, 0] == 0.0
+
+
+def test_slicing_int_array_mask_and_int() -> None:
+    t = make(6)
+    assert t[1:4] == Transitions(t.obs[1:4], t.actions[1:4], t.rewards[1:4], t.next_obs[1:4],
+                                 t.terminated[1:4], t.truncated[1:4], t.action_values)
+    np.testing.assert_array_equal(t[np.array([5, 0])].obs, t.obs[[5, 0]])
+    mask = np.array([True, False] * 3)
+    assert len(t[mask]) == 3 and np.array_equal(t[mask].rewards, t.rewards[mask])
+    one = t[2]
+    assert len(one) == 1 and np.array_equal(one.obs[0], t.obs[2])
+
+
+def test_concatenation() -> None:
+    a, b = make(3, seed=1), make(4, seed=2)
+    c = a + b
+    assert len(c) == 7 and c == Transitions.concatenate([a, b])
+    np.testing.assert_array_equal(c.obs[:3], a.obs)
+    np.testing.assert_array_equal(c.next_obs[3:], b.next_obs)
+    assert c[:3] == a and c[3:] == b
+    with pytest.raises(ValueError, match=r"The 'parts\[1\]' parameter of Transitions.concatenate must be from the same env"):
+        a + make(3, d=3)
+    with pytest.raises(ValueError, match=r"The 'parts\[1\]' parameter .* must be from the same env"):
+        a + make(3, n_actions=2)
+    with pytest.raises(ValueError, match=r"The 'parts' parameter of Transitions.concatenate must be a non-empty sequence"):
+        Transitions.concatenate([])
+    with pytest.raises(TypeError, match=r"The 'parts\[0\]' parameter .* must be a Transitions"):
+        Transitions.concatenate([np.zeros(3)])  # type: ignore[list-item]
+
+
+def test_triplets_use_action_values() -> None:
+    t = Transitions(obs=[[1.0, 2.0], [3.0, 4.0]], actions=[2, 0], rewards=[0.0, 0.0],
+                    next_obs=[[5.0, 6.0], [7.0, 8.0]], terminated=[False, True], truncated=[False, False],
+                    action_values=[-1.0, 0.0, 1.0])
+    np.testing.assert_array_equal(t.triplets(), [[1, 2, 1, 5, 6], [3, 4, -1, 7, 8]])
+    assert t.triplets().shape == (2, t.triplet_dim)
+
+
+def test_to_dict_keeps_terminations_and_timeouts_apart() -> None:
+    t = make(4)
+    d = t.to_dict()
+    assert set(d) == {"observations", "actions", "rewards", "next_observations", "terminals", "timeouts"}
+    np.testing.assert_array_equal(d["terminals"], t.terminated)
+    np.testing.assert_array_equal(d["timeouts"], t.truncated)
+
+
+def _kwargs(**over):  # noqa: ANN003, ANN202
+    kw = dict(obs=np.zeros((2, 2)), actions=[0, 1], rewards=[0.0, 1.0], next_obs=np.zeros((2, 2)),
+              terminated=[False, True], truncated=[False, False], action_values=[-1.0, 1.0])
+    kw.update(over)
+    return kw
+
+
+@pytest.mark.parametrize(
+    ("over", "error", "match"),
+    [
+        ({"obs": [[0.0, np.nan], [0.0, 0.0]]}, ValueError, r"The 'obs' parameter of Transitions must be finite"),
+        ({"next_obs": [[0.0, np.inf], [0.0, 0.0]]}, ValueError, r"The 'next_obs' parameter of Transitions must be finite"),
+        ({"rewards": [np.nan, 0.0]}, ValueError, r"The 'rewards' parameter of Transitions must be finite"),
+        ({"rewards": [0.0]}, ValueError, r"The 'rewards' parameter of Transitions must be of shape \(2,\)"),
+        ({"next_obs": np.zeros((2, 3))}, ValueError, r"The 'next_obs' parameter of Transitions must be of the same shape"),
+        ({"obs": np.zeros((2, 2, 1)), "next_obs": np.zeros((2, 2, 1))}, ValueError, r"The 'obs' parameter .* of shape \(n, d_s\)"),
+        ({"actions": [0, 2]}, ValueError, r"The 'actions' parameter of Transitions must be action indices in \[0, 2\)"),
+        ({"actions": [0.5, 1.0]}, TypeError, r"The 'actions' parameter of Transitions must be integer action indices"),
+        ({"terminated": [0, 2]}, ValueError, r"The 'terminated' parameter of Transitions must be booleans"),
+        ({"action_values": []}, ValueError, r"The 'action_values' parameter of Transitions must be a non-empty 1-D array"),
+        ({"obs": "abc"}, TypeError, r"The 'obs' parameter of Transitions must be array-like"),
+    ],
+)
+def test_validation(over: dict, error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        Transitions(**_kwargs(**over))
+
+
+# ------------------------------------------------------------------ save / load
+def test_save_load_round_trip(tmp_path) -> None:  # noqa: ANN001
+    t = make(50, 4, seed=3)
+    path = t.save(tmp_path / "samples")
+    assert path.name == "samples.npz" and path.exists()
+    assert not list(tmp_path.glob("*.tmp"))
+    back = Transitions.load(path)
+    assert back == t
+    assert Transitions.load(tmp_path / "samples") == t  # suffix optional
+    with np.load(path, allow_pickle=False) as data:  # no pickled objects inside
+        assert json.loads(str(data["__meta__"])) == {"format": "gym_transfer.Transitions", "version": 1}
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    n=st.integers(0, 20),
+    d=st.integers(1, 5),
+    k=st.integers(1, 4),
+    data=st.data(),
+)
+def test_save_load_round_trips_exactly_property(tmp_path_factory, n: int, d: int, k: int, data) -> None:  # noqa: ANN001
+    floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
+    t = Transitions(
+        obs=data.draw(hnp.arrays(np.float64, (n, d), elements=floats)),
+        actions=data.draw(hnp.arrays(np.int64, (n,), elements=st.integers(0, k - 1))),
+        rewards=data.draw(hnp.arrays(np.float64, (n,), elements=floats)),
+        next_obs=data.draw(hnp.arrays(np.float64, (n, d), elements=floats)),
+        terminated=data.draw(hnp.arrays(np.bool_, (n,))),
+        truncated=data.draw(hnp.arrays(np.bool_, (n,))),
+        action_values=data.draw(hnp.arrays(np.float64, (k,), elements=floats)),
+    )
+    back = Transitions.load(t.save(tmp_path_factory.mktemp("rt") / "t.npz"))
+    assert back == t
+    for name in ("obs", "rewards", "next_obs", "action_values"):  # bit for bit, signed zeros too
+        np.testing.assert_array_equal(np.signbit(getattr(back, name)), np.signbit(getattr(t, name)))
+
+
+def test_load_missing_file(tmp_path) -> None:  # noqa: ANN001
+    with pytest.raises(FileNotFoundError, match="No Transitions file"):
+        Transitions.load(tmp_path / "nope.npz")
+
+
+def _write_npz(path, **arrays) -> None:  # noqa: ANN001
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+@pytest.mark.parametrize(
+    ("writer", "match"),
+    [
+        (lambda p: p.write_bytes(b"not a zip file at all"), "not a valid gym_transfer Transitions file"),
+        (lambda p: _write_npz(p, x=np.zeros(3)), "it has no gym_transfer metadata"),
+        (lambda p: _write_npz(p, __meta__=np.array(json.dumps({"format": "other", "version": 1}))), "its format is 'other'"),
+        (lambda p: _write_npz(p, __meta__=np.array(json.dumps([1, 2]))), "metadata is not a JSON object"),
+        (lambda p: _write_npz(p, __meta__=np.array("{not json")), "not a valid gym_transfer Transitions file"),
+        (lambda p: _write_npz(p, __meta__=np.array(json.dumps({"format": "gym_transfer.Transitions", "version": 99}))),
+         "format version 99 is newer"),
+        (lambda p: _write_npz(p, __meta__=np.array(json.dumps({"format": "gym_transfer.Transitions", "version": 1}))),
+         r"arrays \[.*\] are missing"),
+    ],
+)
+def test_load_refuses_foreign_and_corrupt_files(tmp_path, writer, match: str) -> None:  # noqa: ANN001
+    path = tmp_path / "bad.npz"
+    writer(path)
+    with pytest.raises(ValueError, match=match):
+        Transitions.load(path)
+
+
+def test_load_refuses_truncated_and_inconsistent_files(tmp_path) -> None:  # noqa: ANN001
+    good = make(20).save(tmp_path / "good.npz")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(ValueError, match="not a valid gym_transfer Transitions file"):
+        Transitions.load(cut)
+    # Valid zip and metadata, but arrays that break the invariants (NaN, float actions).
+    with np.load(good, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    for key, value in (("obs", np.full((20, 2), np.nan)), ("actions", np.full(20, 0.5))):
+        bad = dict(arrays, **{key: value})
+        _write_npz(tmp_path / "bad.npz", **bad)
+        with pytest.raises(ValueError, match=f"not a valid gym_transfer Transitions file: The '{key}' parameter"):
+            Transitions.load(tmp_path / "bad.npz")
+    # A pickled object array is refused, never unpickled.
+    _write_npz(tmp_path / "pickled.npz", **dict(arrays, obs=np.array([object()], dtype=object)))
+    with pytest.raises(ValueError, match="not a valid gym_transfer Transitions file"):
+        Transitions.load(tmp_path / "pickled.npz")
+    assert zipfile.is_zipfile(good)
+
+
+# ------------------------------------------------------------------ collection
+@pytest.mark.parametrize("env_id", ["gym_transfer/MountainCar-v0", "PoleSwingUp-v0", "CartPole-v1", "Acrobot-v1"])
+def test_collect_episodes_exactly_n(env_id: str) -> None:
+    env = gym.make(env_id)
+    t = collect_transitions(env, 700, seed=0)
+    assert len(t) == 700 and t.obs_dim == env.observation_space.shape[0]
+    assert np.all(t.actions < env.action_space.n)
+    np.testing.assert_array_equal(t.action_values, env_action_values(env))
+    # Inside an episode, each next_obs is the following obs; after an episode end the
+    # next obs is the real final one and the following obs is a fresh start.
+    cont = ~t.dones[:-1]
+    np.testing.assert_allclose(t.next_obs[:-1][cont], t.obs[1:][cont], rtol=0, atol=0)
+
+
+def test_collect_resets_on_termination_with_the_real_final_obs() -> None:
+    env = gym.make("PoleSwingUp-v0")
+    t = collect_transitions(env, 2000, seed=1)
+    ends = np.flatnonzero(t.terminated)
+    assert ends.size > 10  # random actions drop the pole quickly
+    base = env.unwrapped
+    for i in ends[:-1]:
+        assert base._is_terminal(t.next_obs[i])  # the real terminal state, not a reset one
+        assert not base._is_terminal(t.obs[i + 1]) and np.all(np.abs(t.obs[i + 1]) <= 0.05)
+    # The recorded next_obs are the env's dynamics from obs.
+    nxt, rewards, terminated = base.dynamics(t.obs, t.actions)
+    np.testing.assert_array_equal(nxt, t.next_obs)
+    np.testing.assert_array_equal(rewards, t.rewards)
+    np.testing.assert_array_equal(terminated, t.terminated)
+
+
+def test_collect_resets_on_truncation() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0", max_episode_steps=50)
+    t = collect_transitions(env, 230, seed=0)
+    assert np.flatnonzero(t.truncated).tolist() == [49, 99, 149, 199]
+    assert not t.terminated.any()
+    for i in (49, 99, 149, 199):
+        assert t.obs[i + 1, 1] == 0.0 and -0.6 <= t.obs[i + 1, 0] <= -0.4  # a fresh start
+
+
+def test_collect_uniform_states_within_bounds() -> None:
+    env = gym.make("PoleSwingUp-v0")
+    t = collect_transitions(env, 3000, seed=0, states="uniform")
+    low, high = env.unwrapped.sampling_bounds
+    assert np.all(t.obs >= low) and np.all(t.obs <= high)
+    # Uniform, not clustered at the start distribution: each coordinate spreads over its range.
+    spread = (t.obs.max(axis=0) - t.obs.min(axis=0)) / (high - low)
+    assert np.all(spread > 0.95)
+    np.testing.assert_allclose(t.obs.mean(axis=0), (low + high) / 2, atol=0.1 * (high - low).max())
+    np.testing.assert_array_equal(t.truncated, ~t.terminated)  # one step each
+    nxt, rewards, _ = env.unwrapped.dynamics(t.obs, t.actions)
+    np.testing.assert_array_equal(nxt, t.next_obs)
+    np.testing.assert_array_equal(rewards, t.rewards)
+    assert 0.4 < t.actions.mean() < 0.6
+
+
+def test_collect_uniform_with_given_bounds() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    t = collect_transitions(env, 200, seed=0, states="uniform", low=[-0.6, -0.01], high=[-0.4, 0.01])
+    assert np.all((t.obs[:, 0] >= -0.6) & (t.obs[:, 0] <= -0.4) & (np.abs(t.obs[:, 1]) <= 0.01))
+    with pytest.raises(ValueError, match=r"The 'low/high' parameter of collect_transitions must be finite arrays of shape \(2,\)"):
+        collect_transitions(env, 10, states="uniform", low=[0.0, 0.0], high=[-1.0, 0.0])
+
+
+@pytest.mark.parametrize("states", ["episodes", "uniform"])
+def test_collect_is_seeded(states: str) -> None:
+    env = gym.make("PoleSwingUp-v0")
+    a = collect_transitions(env, 300, seed=5, states=states)
+    b = collect_transitions(env, 300, seed=5, states=states)
+    c = collect_transitions(env, 300, seed=6, states=states)
+    assert a == b and a != c
+    g1 = collect_transitions(env, 100, seed=np.random.default_rng(9), states=states)
+    g2 = collect_transitions(env, 100, seed=np.random.default_rng(9), states=states)
+    assert g1 == g2
+
+
+def test_collect_with_a_policy_callable_or_predict() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    t = collect_transitions(env, 50, policy=lambda obs: 2, seed=0)
+    assert np.all(t.actions == 2)
+
+    class Agent:
+        def predict(self, obs, deterministic=True):  # noqa: ANN001, ANN201
+            return np.array(0 if obs[1] < 0 else 2), None
+
+    t = collect_transitions(env, 50, policy=Agent(), seed=0)
+    np.testing.assert_array_equal(t.actions, np.where(t.obs[:, 1] < 0, 0, 2))
+    with pytest.raises(TypeError, match=r"The 'policy' parameter of collect_transitions must be None, a callable"):
+        collect_transitions(env, 5, policy=3)
+
+
+def test_collect_refuses_unsupported_spaces() -> None:
+    with pytest.raises(TypeError, match=r"needs an env with a Box observation space and a Discrete action space\. Got observation_space=Box.* and action_space=Box"):
+        collect_transitions(gym.make("Pendulum-v1"), 10)
+    with pytest.raises(TypeError, match=r"Got observation_space=Discrete\(16\) and action_space=Discrete\(4\)"):
+        collect_transitions(gym.make("FrozenLake-v1"), 10)
+
+
+def test_collect_uniform_refuses_envs_that_ignore_the_state() -> None:
+    with pytest.raises(TypeError, match=r"states='uniform' needs an env whose reset accepts options=\{'state': \.\.\.\}; CartPoleEnv ignored it"):
+        collect_transitions(gym.make("CartPole-v1"), 10, seed=0, states="uniform", low=[1.0] * 4, high=[2.0] * 4)
+    with pytest.raises(ValueError, match=r"The 'low/high' parameter of collect_transitions must be given when the env has no 'sampling_bounds'"):
+        collect_transitions(gym.make("CartPole-v1"), 10, states="uniform")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"n": 0}, ValueError, r"The 'n' parameter of collect_transitions must be an int >= 1"),
+        ({"n": 2.5}, TypeError, r"The 'n' parameter of collect_transitions must be an int >= 1"),
+        ({"n": 5, "states": "grid"}, ValueError, r"The 'states' parameter of collect_transitions must be one of"),
+        ({"n": 5, "seed": -1}, TypeError, r"The 'seed' parameter of collect_transitions must be None, a non-negative int"),
+    ],
+)
+def test_collect_bad_arguments(kwargs: dict, error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        collect_transitions(gym.make("PoleSwingUp-v0"), **kwargs)
