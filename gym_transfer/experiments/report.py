@@ -64,7 +64,7 @@ def _methods(rows: Rows) -> list[str]:
 
 def _values(rows: Rows, method: str, n: int | None, metric: str) -> np.ndarray:
     return np.array([
-        float(r[metric]) for r in rows
+        float(r.get(metric, math.nan)) for r in rows
         if r["method"] == method and (n is None or int(r["n_samples"]) == n)
     ], dtype=np.float64)
 

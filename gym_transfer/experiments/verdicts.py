@@ -75,7 +75,7 @@ def _matrix(index: Mapping[tuple[str, int, int], Mapping[str, Any]], method: str
         for j, n in enumerate(ns):
             r = index.get((method, n, s))
             if r is not None:
-                out[i, j] = float(r[metric])
+                out[i, j] = float(r.get(metric, np.nan))
     return out
 
 
