@@ -43,6 +43,12 @@ def empty_row(spec: MethodSpec, n: int, seed: int) -> dict[str, Any]:
     return row
 
 
+def _convergence_warning() -> type[Warning]:
+    from gym_transfer.agents import ConvergenceWarning
+
+    return ConvergenceWarning
+
+
 def evaluate_policy(agent: Any, config: SweepConfig, seed: int) -> dict[str, float]:
     """Control-steps columns of a learned policy on the target task."""
     from gym_transfer.agents import evaluate
@@ -86,6 +92,7 @@ def execute_run(
         Keys :data:`~gym_transfer.experiments.records.COLUMNS`.
     """
     row = empty_row(spec, n, seed)
+    ConvergenceWarning = _convergence_warning()  # noqa: N806
     t_start = time.perf_counter()
     try:
         with _thread_limit(threads):
@@ -93,7 +100,8 @@ def execute_run(
             ctx = RunContext(config, int(n), int(seed), run_seed(config.base_seed, seed, n, spec.name), art)
             with warnings.catch_warnings():
                 # non-convergence is recorded in the 'converged' column, not printed per run
-                warnings.filterwarnings("ignore", message=".*converge.*")
+                # (catch_warnings is process-wide: under the threading backend one may slip out)
+                warnings.simplefilter("ignore", ConvergenceWarning)
                 trained: Trained = spec.build(ctx)
             row.update(
                 lspi_iterations=trained.n_iter, converged=trained.converged,

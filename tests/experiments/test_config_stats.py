@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gym_transfer.experiments import PAPER_GRID, SweepConfig, bootstrap_ci, paired_bootstrap, parse_grid
+from gym_transfer.experiments import (
+    PAPER_GRID,
+    SweepConfig,
+    bootstrap_ci,
+    paired_bootstrap,
+    parse_grid,
+)
 from gym_transfer.experiments.seeding import artefact_seeds, eval_seed, run_seed
 
 

@@ -10,7 +10,12 @@ import pytest
 
 from gym_transfer.experiments import COLUMNS, conclusion_verdicts, read_rows
 from gym_transfer.experiments.records import append_rows, finished_keys
-from gym_transfer.experiments.report import diagnostics_table, paper_table, plot_results, write_report
+from gym_transfer.experiments.report import (
+    diagnostics_table,
+    paper_table,
+    plot_results,
+    write_report,
+)
 
 
 def _rows(transfer_gain: float, iter_gain: float, time_gain: float, seeds: int = 8) -> list[dict]:
