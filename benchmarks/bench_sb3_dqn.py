@@ -21,6 +21,9 @@ first evaluation at which the mean reaches 500. χ is fitted once (or loaded wit
     nice -n 10 python benchmarks/bench_sb3_dqn.py                 # 20,000 steps, 5 seeds
     python benchmarks/bench_sb3_dqn.py --timesteps 2000 --seeds 1 --eval-freq 1000   # a smoke run
 
+``--resume`` keeps finished (arm, seed) runs with the same settings and runs the rest, so
+arms can be run at different times (``--arms dqn`` first, ``--arms transfer,pool --resume`` later).
+
 Writes ``results/sb3_dqn.md`` (the table, also printed), ``results/sb3_dqn.csv`` (one row
 per arm and seed) and ``results/sb3_dqn_curves.csv`` (every evaluation).
 """
@@ -30,6 +33,7 @@ from __future__ import annotations
 import argparse
 import csv
 import importlib
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -77,6 +81,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--sarsa-episodes", type=int, default=100, help="SARSA(λ) episodes for π*_s")
     p.add_argument("--transfer-fraction", type=float, default=0.25, help="keep-apart arm's batch share")
     p.add_argument("--out", default="results", help="output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the (arm, seed) rows already in OUT/sb3_dqn.csv with the same settings; run the rest")
     return p.parse_args(argv)
 
 
@@ -159,7 +165,7 @@ def run(arm: str, seed: int, samples: Transitions | None, args: argparse.Namespa
 # ------------------------------------------------------------------ report
 def table(rows: list[dict[str, Any]], args: argparse.Namespace, notes: list[str]) -> str:
     lines = [
-        f"# DQN on PoleSwingUp-v0, {args.timesteps:,} env steps, {args.seeds} seeds",
+        f"# DQN on PoleSwingUp-v0, {args.timesteps:,} env steps, {len({r['seed'] for r in rows})} seeds",
         "",
         "| arm | prefilled | final control steps, mean ± sd | median | best eval (mean) | reached 500 | env steps to 500 (median of those reaching) |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
@@ -187,58 +193,46 @@ def table(rows: list[dict[str, Any]], args: argparse.Namespace, notes: list[str]
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = parse_args(argv)
-    torch.set_num_threads(1)
-    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
-    unknown = set(arms) - {"dqn", "transfer", "pool", "keep-apart"}
-    if unknown:
-        raise SystemExit(f"unknown arms {sorted(unknown)}")
-    source = gym.make("gym_transfer/MountainCar-v0")
-    target = gym.make("PoleSwingUp-v0")
-    notes: list[str] = []
+FIELDS = ["arm", "seed", "prefilled", "final_control_steps", "best_eval_control_steps", "steps_to_500",
+          "train_seconds", "timesteps", "eval_freq", "eval_episodes"]
 
-    mapping = policy = None
-    if set(arms) - {"dqn"}:
-        t0 = time.perf_counter()
-        mapping = fit_mapping(args, source, target)
-        notes.append(
-            f"χ: {'loaded from ' + args.mapping if args.mapping else f'fitted on {args.n_source} random source / {args.n_target} random target samples (random_state=0)'}"
-            f" in {time.perf_counter() - t0:.0f} s; its target pool: {diagnostics(mapping.target_)}."
-        )
-        policy = source_policy(args, source)
-        notes.append(
-            f"Source samples: {args.n_transfer} per seed from "
-            + (f"SARSA(λ)'s greedy policy ({args.sarsa_episodes} episodes)." if policy is not None
-               else "the mapping's random source samples (gym_transfer.agents.SarsaLambda not available).")
-        )
 
+def load_rows(out: Path, args: argparse.Namespace) -> tuple[list[dict[str, Any]], list[str]]:
+    """Rows of an earlier run with the same settings (``--resume``), with their curves."""
+    if not (out / "sb3_dqn.csv").exists():
+        return [], []
+    curves: dict[tuple[str, int], list[tuple[int, float]]] = {}
+    if (out / "sb3_dqn_curves.csv").exists():
+        with open(out / "sb3_dqn_curves.csv", newline="") as fh:
+            for c in csv.DictReader(fh):
+                curves.setdefault((c["arm"], int(c["seed"])), []).append((int(c["env_steps"]), float(c["mean_control_steps"])))
     rows = []
-    for seed in range(args.seeds):
-        transferred = None
-        if mapping is not None and {"transfer", "keep-apart"} & set(arms):
-            if policy is not None:
-                src = collect_transitions(source, args.n_transfer, policy=policy, seed=seed)
-            else:
-                src = mapping.source_[: args.n_transfer]
-            transferred = mapping.transfer(src, random_state=seed)
-            notes.append(f"Seed {seed} transferred: {diagnostics(transferred)}.")
-        for arm in arms:
-            samples = {"dqn": None, "transfer": transferred, "keep-apart": transferred,
-                       "pool": None if mapping is None else mapping.target_}[arm]
-            row = run(arm, seed, samples, args)
-            print(f"{arm:>10} seed {seed}: final {row['final_control_steps']:.0f}, "
-                  f"to 500: {row['steps_to_500']}, {row['train_seconds']} s", flush=True)
-            rows.append(row)
+    with open(out / "sb3_dqn.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            same = (int(r["timesteps"]), int(r["eval_freq"]), int(r["eval_episodes"])) == (
+                args.timesteps, args.eval_freq, args.eval_episodes)
+            if same:
+                rows.append({
+                    **r, "seed": int(r["seed"]), "prefilled": int(r["prefilled"]),
+                    "final_control_steps": float(r["final_control_steps"]),
+                    "best_eval_control_steps": float(r["best_eval_control_steps"]),
+                    "steps_to_500": int(r["steps_to_500"]) if r["steps_to_500"] else None,
+                    "curve": curves.get((r["arm"], int(r["seed"])), []),
+                })
+    notes_file = out / "sb3_dqn_notes.json"
+    notes = json.loads(notes_file.read_text()) if notes_file.exists() else []
+    return rows, notes
 
-    out = Path(args.out)
+
+def save(out: Path, rows: list[dict[str, Any]], notes: list[str], args: argparse.Namespace) -> str:
     out.mkdir(parents=True, exist_ok=True)
+    order = {"dqn": 0, "transfer": 1, "pool": 2, "keep-apart": 3}
+    rows = sorted(rows, key=lambda r: (order[r["arm"]], r["seed"]))
     text = table(rows, args, notes)
-    print(text)
     (out / "sb3_dqn.md").write_text(text)
-    fields = ["arm", "seed", "prefilled", "final_control_steps", "best_eval_control_steps", "steps_to_500", "train_seconds"]
+    (out / "sb3_dqn_notes.json").write_text(json.dumps(notes, indent=1, ensure_ascii=False))
     with open(out / "sb3_dqn.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        w = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
     with open(out / "sb3_dqn_curves.csv", "w", newline="") as fh:
@@ -247,6 +241,61 @@ def main(argv: list[str] | None = None) -> None:
         for r in rows:
             for step, mean in r["curve"]:
                 w2.writerow([r["arm"], r["seed"], step, f"{mean:.1f}"])
+    return text
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
+    unknown = set(arms) - {"dqn", "transfer", "pool", "keep-apart"}
+    if unknown:
+        raise SystemExit(f"unknown arms {sorted(unknown)}")
+    out = Path(args.out)
+    rows, notes = load_rows(out, args) if args.resume else ([], [])
+    done = {(r["arm"], r["seed"]) for r in rows}
+    todo = [(seed, arm) for seed in range(args.seeds) for arm in arms if (arm, seed) not in done]
+    source = gym.make("gym_transfer/MountainCar-v0")
+    target = gym.make("PoleSwingUp-v0")
+
+    def note(text: str) -> None:
+        if text not in notes:
+            notes.append(text)
+
+    mapping = policy = None
+    if {arm for _, arm in todo} - {"dqn"}:
+        t0 = time.perf_counter()
+        mapping = fit_mapping(args, source, target)
+        how = f"loaded from {args.mapping}" if args.mapping else (
+            f"fitted on {args.n_source} random source / {args.n_target} random target samples (random_state=0)")
+        note(f"χ: {how} in {time.perf_counter() - t0:.0f} s; its target pool: {diagnostics(mapping.target_)}.")
+        policy = source_policy(args, source)
+        note(f"Source samples: {args.n_transfer} per seed from " + (
+            f"SARSA(λ)'s greedy policy ({args.sarsa_episodes} episodes)." if policy is not None
+            else "the mapping's random source samples (gym_transfer.agents.SarsaLambda not available)."))
+
+    transferred: dict[int, Transitions] = {}
+    for seed, arm in todo:
+        samples = None
+        if arm in ("transfer", "keep-apart"):
+            assert mapping is not None
+            if seed not in transferred:
+                src = (collect_transitions(source, args.n_transfer, policy=policy, seed=seed) if policy is not None
+                       else mapping.source_[: args.n_transfer])
+                transferred[seed] = mapping.transfer(src, random_state=seed)
+                note(f"Seed {seed} transferred: {diagnostics(transferred[seed])}.")
+            samples = transferred[seed]
+        elif arm == "pool":
+            assert mapping is not None
+            samples = mapping.target_
+        row = run(arm, seed, samples, args)
+        row.update(timesteps=args.timesteps, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes)
+        print(f"{arm:>10} seed {seed}: final {row['final_control_steps']:.0f}, "
+              f"to 500: {row['steps_to_500']}, {row['train_seconds']} s", flush=True)
+        rows.append(row)
+        save(out, rows, notes, args)  # after every run, so an interrupted benchmark keeps its results
+
+    print(save(out, rows, notes, args))
     print(f"wrote {out / 'sb3_dqn.md'}, {out / 'sb3_dqn.csv'}, {out / 'sb3_dqn_curves.csv'}")
 
 
