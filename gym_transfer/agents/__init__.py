@@ -14,9 +14,13 @@ from gym_transfer.agents._common import ConvergenceWarning, NotFittedError
 from gym_transfer.agents.basis import Basis, OneHotBasis, PolynomialBasis, RBFBasis, default_basis
 from gym_transfer.agents.evaluation import EvalResult, evaluate
 from gym_transfer.agents.lspi import LSPI
+from gym_transfer.agents.sarsa import SarsaLambda
+from gym_transfer.agents.tile_coding import TileCoder
 
 __all__ = [
     "LSPI",
+    "SarsaLambda",
+    "TileCoder",
     "EvalResult",
     "evaluate",
     "Basis",

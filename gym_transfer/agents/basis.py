@@ -8,11 +8,11 @@ zeros elsewhere. That layout lives in exactly one place, :func:`action_blocks`
 
 Bases
 -----
-- :class:`PolynomialBasis` — all monomials up to ``degree`` (with cross terms); degree 2
-  captures the near-linear balancing control of the pole. The default for PoleSwingUp
-  (chosen by measurement, see ``docs/agents.md``).
 - :class:`RBFBasis` — Gaussian radial basis functions on a grid over the observation
-  bounds (or at given centres), plus a constant, as in Lagoudakis & Parr.
+  bounds (or at given centres), plus a constant, as in Lagoudakis & Parr. A 3-per-axis
+  grid is the default (:func:`default_basis`), chosen by measurement on PoleSwingUp.
+- :class:`PolynomialBasis` — all monomials up to ``degree`` (with cross terms); degree 2
+  captures the near-linear balancing control of the pole.
 - :class:`OneHotBasis` — tabular features for discrete test MDPs (state index as the
   only observation component).
 
@@ -152,6 +152,9 @@ class PolynomialBasis(Basis):
             self._center = np.zeros(self.obs_dim)
             self._half = np.ones(self.obs_dim)
         self.exponents = self._make_exponents()
+        self._totals = self.exponents.sum(axis=1)
+        self._linear_vars = np.argmax(self.exponents[self._totals == 1], axis=1)
+        self._recurrence = self._make_recurrence()
 
     def _make_exponents(self) -> np.ndarray:
         d, p = self.obs_dim, self.degree
@@ -178,12 +181,39 @@ class PolynomialBasis(Basis):
     def n_features(self) -> int:
         return int(self.exponents.shape[0])
 
+    def _make_recurrence(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """For each degree p >= 2: (columns, parent columns, variables) such that
+        monomial = parent monomial of degree p - 1 times one variable. Evaluating the
+        features is then ``degree`` vectorised products, no powers (fast for the small
+        batches of evaluation)."""
+        index = {tuple(e): j for j, e in enumerate(self.exponents.tolist())}
+        steps = []
+        totals = self.exponents.sum(axis=1)
+        for p in range(2, self.degree + 1):
+            cols, parents, variables = [], [], []
+            for j in np.flatnonzero(totals == p):
+                e = self.exponents[j].copy()
+                i = int(np.flatnonzero(e)[-1])
+                e[i] -= 1
+                parent = index.get(tuple(e.tolist()))
+                if parent is None:  # interaction=False: x_i^p = x_i^(p-1) * x_i always exists
+                    raise AssertionError("monomial parent missing")
+                cols.append(j)
+                parents.append(parent)
+                variables.append(i)
+            steps.append((np.array(cols), np.array(parents), np.array(variables)))
+        return steps
+
     def _phi(self, obs: np.ndarray) -> np.ndarray:
         z = (obs - self._center) / self._half
-        # powers[:, i, p] = z_i ** p, then each feature picks its power of every variable.
-        powers = z[:, :, None] ** np.arange(self.degree + 1)
-        picked = powers[:, np.arange(self.obs_dim), self.exponents]  # (n, k, d)
-        return np.prod(picked, axis=2)
+        out = np.empty((obs.shape[0], self.n_features))
+        totals = self._totals
+        if self.include_constant:
+            out[:, 0] = 1.0
+        out[:, totals == 1] = z[:, self._linear_vars]
+        for cols, parents, variables in self._recurrence:
+            out[:, cols] = out[:, parents] * z[:, variables]
+        return out
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         cfg: dict[str, Any] = {
@@ -407,13 +437,16 @@ def env_bounds(env: gym.Env) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def default_basis(env: gym.Env) -> Basis:
-    """The default LSPI basis for ``env``: a full degree-2 polynomial (with cross terms
-    and a constant), inputs rescaled from the env's sampling bounds to [-1, 1].
+    """The default LSPI basis for ``env``: a Gaussian RBF grid of 3 centres per dimension
+    over the env's sampling bounds (σ = grid spacing) plus a constant — Lagoudakis &
+    Parr's layout. For PoleSwingUp that is 3⁴ + 1 = 82 features per action.
 
-    Chosen by measurement on PoleSwingUp-v0 (uniform-state random samples, LSPI with
-    γ = 0.95; figures in ``docs/agents.md``): against RBF grids of 3⁴ and 5⁴ centres
-    (with a constant) it balanced longer at 2,000 and at 20,000 samples, has only 15
-    features per action and fits in milliseconds.
+    Chosen by measurement on PoleSwingUp-v0 (uniform-state random samples, γ = 0.95,
+    4 seeds, median control steps of 10 greedy episodes, ``docs/agents.md``): the RBF 3⁴
+    grid balanced a median of 1,625 / 2,193 steps at 2,000 / 20,000 samples, against
+    433 / 836 for a degree-2 polynomial, 168 / 1,063 for degree 3 and 31 (2,000) for an
+    RBF 4⁴ grid (too many features for the samples). Without finite bounds it falls back
+    to a degree-2 polynomial.
     """
     space = env.observation_space
     if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
@@ -422,4 +455,4 @@ def default_basis(env: gym.Env) -> Basis:
     bounds = env_bounds(env)
     if bounds is None or bounds[0].shape != (d,) or np.any(bounds[1] <= bounds[0]):
         return PolynomialBasis(d, 2)
-    return PolynomialBasis(d, 2, low=bounds[0], high=bounds[1])
+    return RBFBasis(low=bounds[0], high=bounds[1], n_centers=3)

@@ -32,10 +32,11 @@ from gym_transfer.agents._common import (
     check_transitions,
     env_spec,
     obs_batch,
+    single_threaded_blas,
 )
 from gym_transfer.agents._io import load_npz, save_npz
 from gym_transfer.agents.basis import Basis, basis_from_state, block_weights, default_basis
-from gym_transfer.agents.lstdq import lstdq_blocks
+from gym_transfer.agents.lstdq import BlockLSTDQ
 from gym_transfer.transitions import Transitions, collect_transitions
 
 __all__ = ["LSPI"]
@@ -76,8 +77,8 @@ class LSPI:
         check the samples given to :meth:`fit`.
     basis : Basis, optional
         State basis ψ. Default :func:`~gym_transfer.agents.basis.default_basis`: a
-        degree-2 polynomial with cross terms on the observation rescaled by the env's
-        sampling bounds (best of the bases measured on PoleSwingUp; ``docs/agents.md``).
+        Gaussian RBF grid, 3 centres per dimension over the env's sampling bounds, plus
+        a constant (best of the bases measured on PoleSwingUp; ``docs/agents.md``).
     gamma : float in [0, 1), default=0.95
         Discount. 0.95 is the value measured best for PoleSwingUp (``docs/agents.md``).
     tol : float, default=1e-6
@@ -199,6 +200,10 @@ class LSPI:
         -------
         self
         """
+        with single_threaded_blas():
+            return self._fit(transitions, initial_weights)
+
+    def _fit(self, transitions: Transitions, initial_weights: np.ndarray | None) -> LSPI:
         owner = type(self).__name__
         t = check_transitions(transitions, self._spec, owner)
         k, n_a = int(self.basis.n_features), self.n_actions
@@ -210,7 +215,8 @@ class LSPI:
                 raise param_error("initial_weights", owner, f"finite, of shape ({k * n_a},)", f"shape {w.shape}")
         psi = np.asarray(self.basis.phi(t.obs), dtype=np.float64)
         psi_next = np.asarray(self.basis.phi(t.next_obs), dtype=np.float64)
-        actions, rewards, absorbing = t.actions, t.rewards, t.terminated
+        # Everything but π(s′) is fixed across iterations: set it up once.
+        system = BlockLSTDQ(psi, t.actions, t.rewards, psi_next, n_a, absorbing=t.terminated, ridge=self.ridge)
         self.delta_history_ = []
         self.converged_ = False
         bar = tqdm(total=self.max_iter, desc="LSPI", disable=self.verbose <= 0, leave=False)
@@ -218,9 +224,7 @@ class LSPI:
         for _ in range(self.max_iter):  # bounded: at most max_iter evaluations
             n_iter += 1
             next_actions = np.argmax(psi_next @ block_weights(w, n_a), axis=1)
-            w_new = lstdq_blocks(
-                psi, actions, rewards, psi_next, next_actions, n_a, self.gamma, absorbing=absorbing, ridge=self.ridge
-            )
+            w_new = system.solve(next_actions, self.gamma)
             delta = float(np.linalg.norm(w_new - w))
             scale = max(1.0, float(np.linalg.norm(w)))
             w = w_new
@@ -239,7 +243,7 @@ class LSPI:
                 f"(last ‖Δw‖ = {self.delta_history_[-1]:.3g}); the policy may be cycling. "
                 "Increase max_iter or tol, or use more samples.",
                 ConvergenceWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
         return self
 

@@ -26,7 +26,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-__all__ = ["lstdq", "lstdq_matrices", "lstdq_blocks", "lstdq_block_matrices", "solve_rank_safe"]
+__all__ = ["lstdq", "lstdq_matrices", "lstdq_blocks", "lstdq_block_matrices", "BlockLSTDQ", "solve_rank_safe"]
 
 
 def solve_rank_safe(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -130,6 +130,89 @@ def lstdq(
     return solve_rank_safe(A, b)
 
 
+class BlockLSTDQ:
+    """LSTDQ for per-action block features on a fixed batch, for repeated evaluations.
+
+    LSPI evaluates many policies on the same samples; only π(s′) changes between them.
+    This precomputes what does not: the samples sorted by action (so each action's rows
+    are a contiguous view), the block-diagonal ``Φᵀ Φ`` (+ ridge) and ``b = Φᵀ r``. Each
+    :meth:`matrices` call then costs one ``k × k`` product per pair (a, π(s′)) of
+    actions, ``n k²`` flops in all, for ``Φᵀ Φ′_π``.
+
+    Parameters are those of :func:`lstdq_block_matrices` except ``next_actions`` and
+    ``gamma``, which :meth:`matrices` and :meth:`solve` take.
+    """
+
+    def __init__(
+        self,
+        state_features: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_state_features: np.ndarray,
+        n_actions: int,
+        *,
+        absorbing: np.ndarray | None = None,
+        ridge: float = 0.0,
+    ) -> None:
+        psi = np.asarray(state_features, dtype=np.float64)
+        psi_next = np.asarray(next_state_features, dtype=np.float64)
+        acts = np.asarray(actions, dtype=np.int64)
+        r = np.asarray(rewards, dtype=np.float64)
+        n, k = psi.shape
+        if psi_next.shape != (n, k) or acts.shape != (n,) or r.shape != (n,):
+            raise ValueError(
+                "lstdq_blocks needs state_features (n, k), next_state_features of the same shape, "
+                f"actions (n,) and rewards (n,). Got {psi.shape}, {psi_next.shape}, {acts.shape} "
+                f"and {r.shape} instead."
+            )
+        if n and (acts.min() < 0 or acts.max() >= n_actions):
+            raise ValueError(f"lstdq_blocks needs actions in [0, {n_actions}). Got [{acts.min()}, {acts.max()}].")
+        live = np.ones(n, dtype=bool) if absorbing is None else ~np.asarray(absorbing, dtype=bool).reshape(n)
+        self.n, self.k, self.n_actions = n, k, int(n_actions)
+        self._order = np.argsort(acts, kind="stable")
+        bounds = np.searchsorted(acts[self._order], np.arange(n_actions + 1))
+        self._slices = [slice(int(bounds[a]), int(bounds[a + 1])) for a in range(n_actions)]
+        self._psi = psi[self._order]
+        # Absorbing successors contribute a zero row of Φ′ (Lagoudakis & Parr 2003, §5).
+        self._psi_next = psi_next[self._order] * live[self._order, None]
+        K = k * n_actions
+        self._A0 = np.zeros((K, K))
+        self.b = np.zeros(K)
+        r_sorted = r[self._order]
+        for a, sl in enumerate(self._slices):
+            P = self._psi[sl]
+            blk = slice(a * k, (a + 1) * k)
+            self._A0[blk, blk] = P.T @ P
+            self.b[blk] = P.T @ r_sorted[sl]
+        if ridge:
+            self._A0[np.diag_indices_from(self._A0)] += n * float(ridge)
+
+    def matrices(self, next_actions: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` for the policy whose actions at the next states are ``next_actions``
+        (shape (n,), in the original sample order)."""
+        g = _check_gamma(gamma)
+        nxt = np.asarray(next_actions, dtype=np.int64)[self._order]
+        k, n_a = self.k, self.n_actions
+        A = self._A0.copy()
+        if g:
+            for a, sl in enumerate(self._slices):
+                if sl.stop == sl.start:
+                    continue  # an unseen action leaves a zero block; solve_rank_safe copes
+                P, N, nxt_a = self._psi[sl], self._psi_next[sl], nxt[sl]
+                rows = slice(a * k, (a + 1) * k)
+                for a2 in range(n_a):
+                    sel = nxt_a == a2
+                    # Block (a, a2) of Φᵀ Φ′_π: samples taking a whose successor's action is a2.
+                    if np.any(sel):
+                        A[rows, a2 * k : (a2 + 1) * k] -= g * (P[sel].T @ N[sel])
+        return A, self.b.copy()
+
+    def solve(self, next_actions: np.ndarray, gamma: float) -> np.ndarray:
+        """LSTDQ weights, shape (k * n_actions,)."""
+        A, b = self.matrices(next_actions, gamma)
+        return solve_rank_safe(A, b)
+
+
 def lstdq_block_matrices(
     state_features: np.ndarray,
     actions: np.ndarray,
@@ -169,30 +252,10 @@ def lstdq_block_matrices(
     A : ndarray of shape (k * n_actions, k * n_actions)
     b : ndarray of shape (k * n_actions,)
     """
-    g = _check_gamma(gamma)
-    psi, psi_next = state_features, next_state_features
-    n, k = psi.shape
-    A = np.zeros((n_actions * k, n_actions * k))
-    b = np.zeros(n_actions * k)
-    live = np.ones(n, dtype=bool) if absorbing is None else ~np.asarray(absorbing, dtype=bool)
-    for a in range(n_actions):
-        rows = actions == a
-        if not np.any(rows):
-            continue  # an unseen action leaves a zero block; solve_rank_safe copes
-        blk = slice(a * k, (a + 1) * k)
-        P = psi[rows]
-        A[blk, blk] += P.T @ P
-        b[blk] = P.T @ rewards[rows]
-        nxt_a = next_actions[rows]
-        live_a = live[rows]
-        N = psi_next[rows]
-        for a2 in range(n_actions):
-            sel = (nxt_a == a2) & live_a
-            if np.any(sel):
-                A[blk, a2 * k : (a2 + 1) * k] -= g * (P[sel].T @ N[sel])
-    if ridge:
-        A[np.diag_indices_from(A)] += n * float(ridge)
-    return A, b
+    system = BlockLSTDQ(
+        state_features, actions, rewards, next_state_features, n_actions, absorbing=absorbing, ridge=ridge
+    )
+    return system.matrices(next_actions, gamma)
 
 
 def lstdq_blocks(
