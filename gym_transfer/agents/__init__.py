@@ -16,10 +16,13 @@ from gym_transfer.agents.evaluation import EvalResult, evaluate
 from gym_transfer.agents.lspi import LSPI
 from gym_transfer.agents.sarsa import SarsaLambda
 from gym_transfer.agents.tile_coding import TileCoder
+from gym_transfer.agents.trlspi import TrLSPI, transfer_diagnostics
 
 __all__ = [
     "LSPI",
     "SarsaLambda",
+    "TrLSPI",
+    "transfer_diagnostics",
     "TileCoder",
     "EvalResult",
     "evaluate",

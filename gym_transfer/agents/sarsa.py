@@ -106,7 +106,7 @@ class SarsaLambda:
         epsilon: float = 0.0,
         step_cost: float = 1.0,
         q_init: float = 0.0,
-        tile_bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+        tile_bounds: tuple[Sequence[float] | np.ndarray, Sequence[float] | np.ndarray] | None = None,
         offsets: Literal["asymmetric", "random"] = "asymmetric",
         random_state: int | np.random.Generator | None = None,
         verbose: int = 0,

@@ -35,6 +35,7 @@ def test_lockstep_honours_the_time_limit_and_max_steps():
     for e, cap in ((env, 40), (env2, 1000)):
         fast = evaluate(lambda obs: 1, e, 3, seed=0, vectorized=True)
         slow = evaluate(lambda obs: 1, e, 3, seed=0, vectorized=False)
+        assert fast.lengths.max() <= cap
         np.testing.assert_array_equal(fast.lengths, slow.lengths)
         np.testing.assert_array_equal(fast.returns, slow.returns)
     assert evaluate(lambda obs: 1, env2, 2, seed=0).lengths.tolist() == [1000, 1000]

@@ -12,11 +12,12 @@ from gym_transfer.agents import SarsaLambda, evaluate
 
 @pytest.mark.slow
 def test_reaches_the_120_step_bar_on_mountain_car():
-    """Measured: 400 episodes (~50k steps), mean 10x.x steps to the goal over 100 start
-    states of the standard distribution (the paper needs π*_s; Gymnasium's threshold of
-    −110 return is about 110 steps)."""
+    """Measured: 600 episodes (71k steps, ~2 s), mean 105.1 steps (longest 200) to the
+    goal over 100 start states of the standard distribution. Over seeds 0-5 (another 100
+    start states) the means were 99.3-101.3. Gymnasium's threshold of -110 return is
+    about 110 steps; the bar is 120."""
     env = gym.make("gym_transfer/MountainCar-v0")
-    agent = SarsaLambda(env, random_state=0).learn(total_episodes=400)
+    agent = SarsaLambda(env, random_state=0).learn(total_episodes=600)
     result = evaluate(agent, env, n_episodes=100, seed=12345)
     assert result.terminated.all()
     assert result.mean_length <= 120
