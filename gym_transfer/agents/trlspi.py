@@ -14,6 +14,7 @@ target ``Transitions`` (``transferred_``) → :class:`~gym_transfer.agents.lspi.
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any, Literal
 
@@ -101,6 +102,8 @@ class TrLSPI:
     n_iter_ : int
         LSPI iterations (the paper's convergence measure).
     converged_ : bool
+    transfer_time_, lspi_time_ : float
+        Wall seconds of ``mapping.transfer`` and of the LSPI fit in the last :meth:`learn`.
     """
 
     def __init__(
@@ -143,6 +146,8 @@ class TrLSPI:
         self.diagnostics_: dict[str, Any] | None = None
         self.n_iter_ = 0
         self.converged_ = False
+        self.transfer_time_ = float("nan")
+        self.lspi_time_ = float("nan")
 
     # ------------------------------------------------------------ checks
     def _check_mapping(self) -> Transitions:
@@ -189,9 +194,11 @@ class TrLSPI:
             # Without replacement: each source sample at most once (Alg. 5, step 5).
             idx = np.sort(rng.choice(len(source), size=self.n_transfer, replace=False))
             source = source[idx]
+        t0 = time.perf_counter()
         transferred = self.mapping.transfer(
             source, mode=self.mode, env=self.env, random_state=int(rng.integers(2**31 - 1))
         )
+        self.transfer_time_ = time.perf_counter() - t0
         if not isinstance(transferred, Transitions) or transferred.obs_dim != self._spec.obs_dim or not np.array_equal(
             transferred.action_values, self._spec.action_values
         ):
@@ -199,7 +206,9 @@ class TrLSPI:
         lspi = LSPI(
             self.env, basis=self.basis, gamma=self.gamma, random_state=int(rng.integers(2**31 - 1)), **self.lspi_kwargs
         )
+        t0 = time.perf_counter()
         lspi.fit(transferred)
+        self.lspi_time_ = time.perf_counter() - t0
         self.source_used_ = source
         self.transferred_ = transferred
         self.diagnostics_ = transfer_diagnostics(transferred)
