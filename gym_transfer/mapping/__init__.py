@@ -1,1 +1,27 @@
-"""placeholder"""
+"""The inter-task mapping χ of Bou Ammar et al. (§4): sparse coding (Algs. 1–2), L1
+sparse projection (Alg. 3), similarity pairing and a sparse pseudo-input GP (Alg. 4).
+
+One responsibility per module: ``_scaling`` (standardisation), ``sparse_coding``
+(Eqs. 6–7 and the penalty convention), ``projection`` (Eq. 8), ``similarity`` (pairing),
+``spgp`` (FITC in torch), ``inter_task`` (the estimator), ``_io`` (safe files).
+"""
+
+from __future__ import annotations
+
+from gym_transfer.mapping.inter_task import InterTaskMapping
+from gym_transfer.mapping.projection import sparse_project
+from gym_transfer.mapping.similarity import nearest_indices, pair_by_similarity
+from gym_transfer.mapping.sparse_coding import lasso, learn_dictionary, solver_penalties
+from gym_transfer.mapping.spgp import SparseGP, fitc_nlml
+
+__all__ = [
+    "InterTaskMapping",
+    "SparseGP",
+    "fitc_nlml",
+    "learn_dictionary",
+    "lasso",
+    "solver_penalties",
+    "sparse_project",
+    "pair_by_similarity",
+    "nearest_indices",
+]

@@ -1,0 +1,490 @@
+"""The learned inter-task mapping χ : S_s × A_s × S_s → S_t × A_t × S_t (paper §4).
+
+Data flow of :meth:`InterTaskMapping.fit`, top to bottom:
+
+1. standardise source and target triplets per dimension (scalers kept);
+2. Alg. 1 — sparse-code the source triplets with d_t atoms (d_t = target triplet width);
+3. Alg. 2 — sparse-code those activations with d_n atoms (the paper's 100);
+4. Alg. 3 — L1-project the target triplets onto the d_n atoms (Eq. 8);
+5. Alg. 4 — pair each target activation with its nearest source activation;
+6. fit a sparse pseudo-input GP (FITC) from the paired source triplets to the target
+   triplets: that regressor is χ.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from sklearn.exceptions import ConvergenceWarning
+
+from gym_transfer._validation import (
+    check_finite_array,
+    check_in_range,
+    check_positive_int,
+    check_random_state,
+    param_error,
+)
+from gym_transfer.mapping._io import read_npz, write_npz
+from gym_transfer.mapping._scaling import Standardizer
+from gym_transfer.mapping.projection import sparse_project
+from gym_transfer.mapping.similarity import nearest_indices, pair_by_similarity
+from gym_transfer.mapping.sparse_coding import learn_dictionary, solver_penalties
+from gym_transfer.mapping.spgp import SparseGP
+from gym_transfer.transitions import Transitions, env_action_values
+
+__all__ = ["InterTaskMapping"]
+
+_FORMAT = "gym_transfer.InterTaskMapping"
+_VERSION = 1
+_TRANSITION_KEYS = ("obs", "actions", "rewards", "next_obs", "terminated", "truncated", "action_values")
+
+
+def _check_transitions(t: Any, param: str, owner: str, min_len: int = 2) -> Transitions:
+    if not isinstance(t, Transitions):
+        raise param_error(param, owner, "a gym_transfer.Transitions", type(t).__name__, TypeError)
+    if len(t) < min_len:
+        raise param_error(param, owner, f"a Transitions with at least {min_len} samples", f"{len(t)} samples")
+    return t
+
+
+class InterTaskMapping:
+    """χ learned from random samples of two tasks (Bou Ammar et al., §4, Algs. 1–4).
+
+    Parameters
+    ----------
+    n_atoms : int, default=100
+        d_n, the number of bases of the high-information representation (Alg. 2; the
+        paper's 100).
+    beta : float, default=0.2
+        The paper's sparsity weight β of Eqs. 6–8.
+    sigma : float, default=sqrt(0.5)
+        The paper's σ of Eqs. 6–7. With σ² = ½ Eqs. 6, 7 and 8 are the same problem
+        ``‖x − Da‖² + β‖a‖₁`` and all three solver penalties are α = β/2 = 0.1 (the
+        value of the DESIGN prototype) on standardised triplets.
+    c : float, default=1.0
+        The paper's atom bound ‖b_j‖² ≤ c (also used for o of Eq. 7).
+    sc_max_iter : int, default=10
+        Outer iterations (codes ↔ atoms) of each dictionary learning (Algs. 1–2).
+    projection_solver : {"cd", "cvxpy"}, default="cd"
+        Solver of Eq. 8: coordinate descent, or the paper's interior-point method
+        (cvxpy + Clarabel, one batched problem, ~20x slower).
+    metric : str or callable, default="euclidean"
+        Similarity of Alg. 4 between activations (a scikit-learn NearestNeighbors metric).
+    n_pseudo_inputs : int, default=100
+        M of the SPGP.
+    gp_max_iter : int, default=100
+        L-BFGS iterations of the SPGP.
+    gp_multi_output : {"shared", "independent"}, default="shared"
+        One SPGP with shared pseudo-inputs and hyperparameters for all (standardised)
+        target dimensions, or one per dimension (about d_t times slower).
+    device : str, default="cpu"
+        torch device of the SPGP.
+    random_state : None, int or numpy Generator
+        Seeds the atom initialisations and the SPGP's initial pseudo-inputs.
+    verbose : int, default=1
+        Progress bars (tqdm) for the slow stages; 0 for silence.
+
+    Attributes
+    ----------
+    source_, target_ : Transitions
+        The samples the mapping was fit on (``target_`` is the default pool of
+        :meth:`transfer`).
+    n_features_in_ : int
+        Source triplet width 2 d_s + 1.
+    n_outputs_ : int
+        Target triplet width 2 d_t + 1.
+    source_mean_, source_scale_, target_mean_, target_scale_ : ndarray
+        The per-dimension standardisation.
+    unify_atoms_ : ndarray of shape (n_outputs_, n_features_in_)
+        Alg. 1's bases b (paper units).
+    unify_codes_ : ndarray of shape (len(source_), n_outputs_)
+        Alg. 1's activations A.
+    atoms_ : ndarray of shape (n_atoms, n_outputs_)
+        Alg. 2's bases Z.
+    source_codes_ : ndarray of shape (len(source_), n_atoms)
+        C.
+    target_codes_ : ndarray of shape (len(target_), n_atoms)
+        Φ (Alg. 3).
+    pairs_ : ndarray of shape (len(target_), 2), int
+        Alg. 4's pairs ``(source index, target index)``: the SPGP's training set is
+        ``source_.triplets()[pairs_[:, 0]] → target_.triplets()[pairs_[:, 1]]``.
+    gp_ : SparseGP
+        χ itself, on standardised triplets.
+    alpha_code_, alpha_project_ : float
+        The solver penalties derived from (β, σ, c).
+    fit_times_ : dict of str to float
+        Seconds per stage of the last fit.
+    converged_ : dict of str to bool
+        Whether each iterative stage converged.
+
+    Examples
+    --------
+    >>> import gymnasium as gym, gym_transfer
+    >>> from gym_transfer import collect_transitions
+    >>> from gym_transfer.mapping import InterTaskMapping
+    >>> src = collect_transitions(gym.make("gym_transfer/MountainCar-v0"), 300, seed=0)
+    >>> tgt = collect_transitions(gym.make("PoleSwingUp-v0"), 200, seed=0)
+    >>> chi = InterTaskMapping(n_atoms=20, n_pseudo_inputs=20, gp_max_iter=10,
+    ...                        random_state=0, verbose=0)
+    >>> chi = chi.fit(src, tgt)                                  # doctest: +SKIP
+    >>> chi.predict(src.triplets()[:3]).shape                     # doctest: +SKIP
+    (3, 9)
+    """
+
+    def __init__(
+        self,
+        n_atoms: int = 100,
+        beta: float = 0.2,
+        sigma: float = math.sqrt(0.5),
+        c: float = 1.0,
+        sc_max_iter: int = 10,
+        projection_solver: Literal["cd", "cvxpy"] = "cd",
+        metric: str | Callable[[np.ndarray, np.ndarray], float] = "euclidean",
+        n_pseudo_inputs: int = 100,
+        gp_max_iter: int = 100,
+        gp_multi_output: Literal["shared", "independent"] = "shared",
+        device: str = "cpu",
+        random_state: int | np.random.Generator | None = None,
+        verbose: int = 1,
+    ) -> None:
+        self.n_atoms = n_atoms
+        self.beta = beta
+        self.sigma = sigma
+        self.c = c
+        self.sc_max_iter = sc_max_iter
+        self.projection_solver = projection_solver
+        self.metric = metric
+        self.n_pseudo_inputs = n_pseudo_inputs
+        self.gp_max_iter = gp_max_iter
+        self.gp_multi_output = gp_multi_output
+        self.device = device
+        self.random_state = random_state
+        self.verbose = verbose
+
+    # ---------------------------------------------------------------- fitting
+    def _validate_params(self) -> None:
+        owner = "InterTaskMapping"
+        check_positive_int(self.n_atoms, "n_atoms", owner)
+        check_in_range(self.beta, "beta", owner, 0.0, math.inf, low_closed=False, high_closed=False)
+        check_in_range(self.sigma, "sigma", owner, 0.0, math.inf, low_closed=False, high_closed=False)
+        check_in_range(self.c, "c", owner, 0.0, math.inf, low_closed=False, high_closed=False)
+        check_positive_int(self.sc_max_iter, "sc_max_iter", owner)
+        if self.projection_solver not in ("cd", "cvxpy"):
+            raise param_error("projection_solver", owner, "one of 'cd', 'cvxpy'", self.projection_solver)
+        if not (isinstance(self.metric, str) or callable(self.metric)):
+            raise param_error("metric", owner, "a metric name or a callable", type(self.metric).__name__, TypeError)
+        check_positive_int(self.n_pseudo_inputs, "n_pseudo_inputs", owner)
+        check_positive_int(self.gp_max_iter, "gp_max_iter", owner, minimum=0)
+        if self.gp_multi_output not in ("shared", "independent"):
+            raise param_error("gp_multi_output", owner, "one of 'shared', 'independent'", self.gp_multi_output)
+
+    def fit(self, source: Transitions, target: Transitions) -> InterTaskMapping:
+        """Learn χ from random samples of the source and target tasks (Algs. 1–4).
+
+        Parameters
+        ----------
+        source : Transitions
+            Source-task samples (the paper: 5,000 random Mountain Car transitions).
+        target : Transitions
+            Target-task samples (the paper: 2,000 random Pole Swing-Up transitions).
+
+        Returns
+        -------
+        self
+        """
+        owner = "InterTaskMapping.fit"
+        self._validate_params()
+        source = _check_transitions(source, "source", owner)
+        target = _check_transitions(target, "target", owner)
+        rng = check_random_state(self.random_state, "random_state", "InterTaskMapping")
+        progress = self.verbose > 0
+        times: dict[str, float] = {}
+        conv: dict[str, bool] = {}
+        self.alpha_code_, self.alpha_project_ = solver_penalties(self.beta, self.sigma, self.c)
+        sqrt_c = math.sqrt(self.c)
+
+        t0 = time.perf_counter()
+        Xs_raw, Xt_raw = source.triplets(), target.triplets()
+        s_scaler, t_scaler = Standardizer.fit(Xs_raw), Standardizer.fit(Xt_raw)
+        Xs, Xt = s_scaler.transform(Xs_raw), t_scaler.transform(Xt_raw)
+        d_t = Xt.shape[1]
+        times["standardise"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        alg1 = learn_dictionary(Xs, d_t, self.alpha_code_, c=self.c, max_iter=self.sc_max_iter,
+                                rng=rng, progress=progress, desc="Alg. 1 (unify dimensions)")
+        times["alg1_unify"] = time.perf_counter() - t0
+        conv["alg1_unify"] = alg1.converged
+
+        t0 = time.perf_counter()
+        alg2 = learn_dictionary(alg1.codes, self.n_atoms, self.alpha_code_, c=self.c,
+                                max_iter=self.sc_max_iter, rng=rng, progress=progress,
+                                desc="Alg. 2 (high-information bases)")
+        times["alg2_high_info"] = time.perf_counter() - t0
+        conv["alg2_high_info"] = alg2.converged
+
+        t0 = time.perf_counter()
+        # Eq. 8 on the unit-norm atoms Z/√c; codes back to the paper's units (φ = φ'/√c).
+        Phi, n_bad = sparse_project(Xt, alg2.atoms / sqrt_c, self.alpha_project_, solver=self.projection_solver)
+        Phi = Phi / sqrt_c
+        times["alg3_projection"] = time.perf_counter() - t0
+        conv["alg3_projection"] = n_bad == 0
+
+        t0 = time.perf_counter()
+        pairs = pair_by_similarity(alg2.codes, Phi, self.metric)
+        times["alg4_pairing"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        gp = SparseGP(n_pseudo_inputs=self.n_pseudo_inputs, max_iter=self.gp_max_iter,
+                      multi_output=self.gp_multi_output, random_state=int(rng.integers(2**31 - 1)),
+                      device=self.device, verbose=self.verbose)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConvergenceWarning)
+            gp.fit(Xs[pairs[:, 0]], Xt[pairs[:, 1]])
+        for w in caught:
+            if not issubclass(w.category, ConvergenceWarning):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        times["alg4_spgp"] = time.perf_counter() - t0
+        conv["alg4_spgp"] = gp.converged_
+        times["total"] = sum(times.values())
+
+        self.source_, self.target_ = source, target
+        self.n_features_in_, self.n_outputs_ = Xs.shape[1], d_t
+        self.source_mean_, self.source_scale_ = s_scaler.mean, s_scaler.scale
+        self.target_mean_, self.target_scale_ = t_scaler.mean, t_scaler.scale
+        self.unify_atoms_, self.unify_codes_ = alg1.atoms, alg1.codes
+        self.atoms_, self.source_codes_ = alg2.atoms, alg2.codes
+        self.target_codes_, self.pairs_, self.gp_ = Phi, pairs, gp
+        self.fit_times_, self.converged_ = times, conv
+        self._warn_not_converged(conv, n_bad, len(target))
+        return self
+
+    def _warn_not_converged(self, conv: dict[str, bool], n_bad: int, n_target: int) -> None:
+        advice = {
+            "alg1_unify": "Alg. 1 sparse coding did not converge: increase sc_max_iter or beta",
+            "alg2_high_info": "Alg. 2 sparse coding did not converge: increase sc_max_iter or beta",
+            "alg3_projection": f"Alg. 3 projection left {n_bad} of {n_target} samples short of the "
+                               "duality-gap tolerance: increase beta or use projection_solver='cvxpy'",
+            "alg4_spgp": f"the SPGP stopped at gp_max_iter={self.gp_max_iter} L-BFGS iterations "
+                         "before convergence: increase gp_max_iter for a tighter fit",
+        }
+        bad = [advice[k] for k, ok in conv.items() if not ok]
+        if bad:  # one warning per fit, whatever the number of stages
+            warnings.warn("InterTaskMapping.fit: " + "; ".join(bad) + ".", ConvergenceWarning, stacklevel=3)
+
+    # ------------------------------------------------------------- prediction
+    def _check_fitted(self, method: str) -> None:
+        if not hasattr(self, "gp_"):
+            raise RuntimeError(
+                f"This InterTaskMapping instance is not fitted yet. Call 'fit' before '{method}'."
+            )
+
+    def _check_triplets(self, X: Any, param: str, owner: str, width: int) -> np.ndarray:
+        if isinstance(X, Transitions):
+            raise param_error(param, owner, "an array of triplets (use .triplets())", "a Transitions", TypeError)
+        X = check_finite_array(X, param, owner, ndim=2)
+        if X.shape[1] != width:
+            raise param_error(param, owner, f"of shape (n, {width}) as the mapping was fit", f"shape {X.shape}")
+        if X.shape[0] == 0:
+            raise param_error(param, owner, "non-empty", "0 rows")
+        return X
+
+    def predict(self, source_triplets: np.ndarray, return_std: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """χ: target triplets for source triplets, in the target task's original units.
+
+        Parameters
+        ----------
+        source_triplets : array-like of shape (n, n_features_in_)
+            ``[s, action value, s']`` rows of the source task.
+        return_std : bool, default=False
+            Also return the SPGP's predictive standard deviation.
+
+        Returns
+        -------
+        target_triplets : ndarray of shape (n, n_outputs_)
+        std : ndarray of shape (n, n_outputs_), only if ``return_std``
+        """
+        self._check_fitted("predict")
+        X = self._check_triplets(source_triplets, "source_triplets", "InterTaskMapping.predict", self.n_features_in_)
+        Xs = (X - self.source_mean_) / self.source_scale_
+        mu, sd = self.gp_.predict(Xs, return_std=True)
+        mu = mu * self.target_scale_ + self.target_mean_
+        sd = sd * self.target_scale_
+        return (mu, sd) if return_std else mu
+
+    def decode_actions(self, target_triplets: np.ndarray) -> np.ndarray:
+        """The valid target action nearest to each triplet's action value.
+
+        Parameters
+        ----------
+        target_triplets : array-like of shape (n, n_outputs_)
+
+        Returns
+        -------
+        ndarray of shape (n,), int
+            Indices into the target task's ``action_values``.
+        """
+        self._check_fitted("decode_actions")
+        Y = self._check_triplets(target_triplets, "target_triplets", "InterTaskMapping.decode_actions", self.n_outputs_)
+        d = self.target_.obs_dim
+        av = self.target_.action_values
+        return np.abs(Y[:, d, None] - av[None, :]).argmin(axis=1).astype(np.int64)
+
+    # --------------------------------------------------------------- transfer
+    def transfer(
+        self,
+        source_transitions: Transitions,
+        target_pool: Transitions | None = None,
+        mode: Literal["nearest", "simulate"] = "nearest",
+        env: gym.Env | None = None,
+        random_state: int | np.random.Generator | None = None,
+    ) -> Transitions:
+        """Map source transitions into the target task (Alg. 5, lines 6–9).
+
+        Parameters
+        ----------
+        source_transitions : Transitions
+            Source samples, e.g. from the near-optimal source policy π*_s.
+        target_pool : Transitions, optional
+            Real target transitions to choose from in ``"nearest"`` mode (default: the
+            target samples the mapping was fit on).
+        mode : {"nearest", "simulate"}
+            ``"nearest"`` — Alg. 5 line 9: for each χ-predicted triplet the closest real
+            pool transition, in the standardised triplet space of the fit.
+            ``"simulate"`` — the paper's black-box generative model (§5): the target env
+            is set to the predicted state (clipped into ``env.unwrapped.sampling_bounds``
+            when the env has them, else into its observation space), the predicted
+            action decoded to the nearest valid action is applied, and the real reward,
+            next state and termination are recorded. Uses ``env.unwrapped.dynamics`` in
+            one batch when the env has it, else ``reset(options={"state": s})`` and
+            ``step`` per sample.
+        env : gymnasium.Env, optional
+            The target env; required for ``"simulate"``.
+        random_state : None, int or numpy Generator
+            Seeds the env's reset in the per-sample ``"simulate"`` path.
+
+        Returns
+        -------
+        Transitions
+            ``len(source_transitions)`` target-task transitions. ``"simulate"`` marks
+            non-terminal ones ``truncated`` (their successors are not followed), as
+            ``collect_transitions(states="uniform")`` does.
+        """
+        owner = "InterTaskMapping.transfer"
+        self._check_fitted("transfer")
+        src = _check_transitions(source_transitions, "source_transitions", owner, min_len=1)
+        if src.triplet_dim != self.n_features_in_:
+            raise param_error("source_transitions", owner, f"of triplet width {self.n_features_in_} as in fit",
+                              f"width {src.triplet_dim}")
+        Y = np.asarray(self.predict(src.triplets(), return_std=False))
+        if mode == "nearest":
+            pool = self.target_ if target_pool is None else _check_transitions(target_pool, "target_pool", owner, 1)
+            if pool.triplet_dim != self.n_outputs_:
+                raise param_error("target_pool", owner, f"of triplet width {self.n_outputs_}", f"width {pool.triplet_dim}")
+            P = (pool.triplets() - self.target_mean_) / self.target_scale_
+            idx = nearest_indices((Y - self.target_mean_) / self.target_scale_, P)
+            return pool[idx]
+        if mode == "simulate":
+            if env is None:
+                raise param_error("env", owner, "a target gymnasium.Env when mode='simulate'", None)
+            return self._simulate(Y, env, random_state)
+        raise param_error("mode", owner, "one of 'nearest', 'simulate'", mode)
+
+    def _simulate(self, Y: np.ndarray, env: gym.Env, random_state: Any) -> Transitions:
+        owner = "InterTaskMapping.transfer"
+        d = self.target_.obs_dim
+        space = env.observation_space
+        if not isinstance(space, gym.spaces.Box) or space.shape != (d,):
+            raise param_error("env", owner, f"an env with a Box observation space of shape ({d},)", space, TypeError)
+        base = env.unwrapped
+        bounds = getattr(base, "sampling_bounds", None)
+        lo, hi = (np.asarray(b, dtype=np.float64) for b in (bounds if bounds is not None else (space.low, space.high)))
+        states = np.clip(Y[:, :d], lo, hi)
+        actions = self.decode_actions(Y)
+        dyn = getattr(base, "dynamics", None)
+        if callable(dyn):
+            nxt, rew, term = dyn(states, actions)
+            nxt, rew, term = np.asarray(nxt, float), np.asarray(rew, float), np.asarray(term, bool)
+        else:
+            rng = check_random_state(random_state, "random_state", owner)
+            env.reset(seed=int(rng.integers(2**31 - 1)))
+            nxt, rew, term = np.empty_like(states), np.empty(len(states)), np.zeros(len(states), bool)
+            for i, s in enumerate(states):
+                obs, _ = env.reset(options={"state": s})
+                if not np.allclose(obs, s, atol=1e-6):
+                    raise TypeError(
+                        f"mode='simulate' needs an env whose reset(options={{'state': s}}) sets the "
+                        f"state exactly; {type(base).__name__} does not. Use mode='nearest'."
+                    )
+                nxt[i], rew[i], term[i], _, _ = env.step(int(actions[i]))
+        return Transitions(obs=states, actions=actions, rewards=rew, next_obs=nxt, terminated=term,
+                           truncated=~term, action_values=env_action_values(env))
+
+    # ------------------------------------------------------------ save / load
+    _PARAMS = ("n_atoms", "beta", "sigma", "c", "sc_max_iter", "projection_solver", "n_pseudo_inputs",
+               "gp_max_iter", "gp_multi_output", "device", "verbose")
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save the fitted mapping as one ``.npz`` (arrays) + JSON metadata, no pickle.
+
+        Returns the path written (``.npz`` appended when missing). A callable ``metric``
+        cannot be saved (it is code): the loaded mapping has ``metric=None`` then.
+        """
+        self._check_fitted("save")
+        params = {k: getattr(self, k) for k in self._PARAMS}
+        params["metric"] = self.metric if isinstance(self.metric, str) else None
+        gp_meta, gp_arrays = self.gp_._get_state()
+        meta = {"params": params, "gp": gp_meta, "fit_times": self.fit_times_, "converged": self.converged_,
+                "alpha_code": self.alpha_code_, "alpha_project": self.alpha_project_}
+        arrays: dict[str, np.ndarray] = {f"gp.{k}": v for k, v in gp_arrays.items()}
+        for prefix, t in (("source", self.source_), ("target", self.target_)):
+            arrays.update({f"{prefix}.{k}": getattr(t, k) for k in _TRANSITION_KEYS})
+        for k in ("source_mean_", "source_scale_", "target_mean_", "target_scale_", "unify_atoms_",
+                  "unify_codes_", "atoms_", "source_codes_", "target_codes_", "pairs_"):
+            arrays[k] = getattr(self, k)
+        return write_npz(path, _FORMAT, _VERSION, meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], device: str | None = None) -> InterTaskMapping:
+        """Load a mapping written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or path-like
+        device : str, optional
+            torch device for the SPGP (default: the saved one).
+
+        Raises
+        ------
+        ValueError
+            If the file is corrupt, truncated, foreign or of a newer format version.
+        """
+        required = ("pairs_", "atoms_", "gp.pseudo_inputs", "source.obs", "target.obs")
+        meta, arrays = read_npz(path, _FORMAT, _VERSION, required)
+        try:
+            params = dict(meta["params"])
+            if device is not None:
+                params["device"] = device
+            chi = cls(**params)
+            chi.source_ = Transitions(**{k: arrays[f"source.{k}"] for k in _TRANSITION_KEYS})
+            chi.target_ = Transitions(**{k: arrays[f"target.{k}"] for k in _TRANSITION_KEYS})
+            for k in ("source_mean_", "source_scale_", "target_mean_", "target_scale_", "unify_atoms_",
+                      "unify_codes_", "atoms_", "source_codes_", "target_codes_", "pairs_"):
+                setattr(chi, k, arrays[k])
+            gp_arrays = {k[3:]: v for k, v in arrays.items() if k.startswith("gp.")}
+            chi.gp_ = SparseGP._from_state(meta["gp"], gp_arrays, device=params["device"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{str(path)!r} is not a valid {_FORMAT} file: {exc}") from exc
+        chi.n_features_in_ = chi.source_.triplet_dim
+        chi.n_outputs_ = chi.target_.triplet_dim
+        chi.alpha_code_, chi.alpha_project_ = float(meta["alpha_code"]), float(meta["alpha_project"])
+        chi.fit_times_, chi.converged_ = dict(meta["fit_times"]), dict(meta["converged"])
+        return chi
