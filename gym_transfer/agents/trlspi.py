@@ -21,10 +21,15 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
-from gym_transfer._validation import check_positive_int, check_random_state, param_error
+from gym_transfer._validation import (
+    check_in_range,
+    check_positive_int,
+    check_random_state,
+    param_error,
+)
 from gym_transfer.agents._common import EnvSpec, NotFittedError, check_fitted, env_spec
 from gym_transfer.agents.basis import Basis
-from gym_transfer.agents.lspi import LSPI
+from gym_transfer.agents.lspi import LSPI, check_basis
 from gym_transfer.transitions import Transitions
 
 __all__ = ["TrLSPI", "transfer_diagnostics"]
@@ -133,7 +138,10 @@ class TrLSPI:
         self.mode = mode
         self.random_state = random_state
         self._rng = check_random_state(random_state, "random_state", owner)
-        # Validates gamma, basis width and the LSPI options now rather than after a transfer.
+        check_in_range(gamma, "gamma", owner, 0.0, 1.0, high_closed=False)
+        if basis is not None:
+            check_basis(basis, self._spec.obs_dim, owner)
+        # Validates the LSPI options now rather than after a transfer.
         self._lspi_template = LSPI(env, basis=basis, gamma=gamma, random_state=0, **lspi_kwargs)
         self.basis = self._lspi_template.basis
         self.gamma = self._lspi_template.gamma
