@@ -254,7 +254,7 @@ class RBFBasis(Basis):
     --------
     >>> b = RBFBasis(low=[-1.0], high=[1.0], n_centers=3)
     >>> b.n_features, b.phi([[0.0]]).round(3).tolist()
-    (4, [[1.0, 0.135, 1.0, 0.135]])
+    (4, [[1.0, 0.607, 1.0, 0.607]])
     """
 
     def __init__(

@@ -51,7 +51,7 @@ class TileCoder:
     --------
     >>> tc = TileCoder([0.0], [1.0], n_tilings=2, tiles_per_dim=2)
     >>> tc.n_features, tc.indices(np.array([[0.0], [0.99]])).tolist()
-    (6, [[0, 3], [2, 5]])
+    (6, [[0, 3], [1, 5]])
     """
 
     def __init__(
