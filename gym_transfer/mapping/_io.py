@@ -32,7 +32,7 @@ def write_npz(path: str | os.PathLike[str], fmt: str, version: int, meta: dict[s
     tmp = path.with_name(path.name + ".tmp")
     try:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **{"__meta__": np.array(header), **arrays})
+            np.savez_compressed(fh, **{"__meta__": np.array(header), **arrays})  # type: ignore[arg-type]
         os.replace(tmp, path)
     finally:
         if tmp.exists():
