@@ -283,7 +283,7 @@ def _load_agent(path: str, env: Any) -> Any:
     errors = []
     for name in ("LSPI", "TrLSPI", "SarsaLambda"):
         cls = getattr(agents, name, None)
-        if cls is None:
+        if cls is None or not hasattr(cls, "load"):
             continue
         try:
             return cls.load(path, env=env)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
+import numpy as np
 
 from gym_transfer._validation import param_error
 from gym_transfer.transitions import Transitions, collect_transitions
@@ -213,7 +214,7 @@ def _random_build(ctx: RunContext, *, states: str) -> Trained:
     return Trained(agent, train, lspi_time, sample_time, int(agent.n_iter_), bool(agent.converged_))
 
 
-def _trlspi_build(ctx: RunContext, *, mode: str, **trlspi_kwargs: Any) -> Trained:
+def _trlspi_build(ctx: RunContext, *, mode: Literal["nearest", "simulate"], **trlspi_kwargs: Any) -> Trained:
     from gym_transfer.agents import TrLSPI
 
     art = ctx.artefacts
@@ -227,22 +228,22 @@ def _trlspi_build(ctx: RunContext, *, mode: str, **trlspi_kwargs: Any) -> Traine
         env, art.mapping, source_samples=source, n_transfer=ctx.n_samples, mode=mode,
         random_state=ctx.run_seed, **kwargs,
     )
-    t0 = time.perf_counter()
     agent.learn()
-    lspi_time = time.perf_counter() - t0
-    # TrLSPI.learn maps the samples and runs LSPI in one call; the transfer's share is
-    # reported separately where the agent records it.
-    sample_time = float(getattr(agent, "transfer_time_", float("nan")))
-    extra: dict[str, Any] = {}
-    std = getattr(agent, "transfer_std_", None)
-    if std is not None:
-        import numpy as np
-
-        extra["diag_chi_std_mean"] = float(np.mean(std))
+    assert agent.transferred_ is not None and agent.source_used_ is not None  # set by learn()
+    extra: dict[str, Any] = {"diag_chi_std_mean": _chi_std(art.mapping, agent.source_used_)}
     return Trained(
-        agent, agent.transferred_, lspi_time, sample_time, int(agent.n_iter_),
-        bool(getattr(agent, "converged_", True)), extra,
+        agent, agent.transferred_, float(agent.lspi_time_), float(agent.transfer_time_),
+        int(agent.n_iter_), bool(agent.converged_), extra,
     )
+
+
+def _chi_std(mapping: Any, source: Transitions) -> float:
+    """Mean SPGP predictive std of χ on the mapped source triplets, per output dimension
+    relative to the std of χ's target pool (1 = as uncertain as the pool is wide)."""
+    _, std = mapping.predict(source.triplets(), return_std=True)
+    scale = mapping.target_.triplets().std(axis=0)
+    scale[scale == 0] = 1.0
+    return float(np.mean(np.asarray(std) / scale))
 
 
 def random_method(states: Literal["uniform", "episodes"]) -> _Builder:
@@ -250,7 +251,7 @@ def random_method(states: Literal["uniform", "episodes"]) -> _Builder:
     return _Builder(_random_build, {"states": states}, needs_artefacts=False)
 
 
-def trlspi_method(mode: str = "nearest", **trlspi_kwargs: Any) -> _Builder:
+def trlspi_method(mode: Literal["nearest", "simulate"] = "nearest", **trlspi_kwargs: Any) -> _Builder:
     """Builder: TrLSPI on ``n`` samples of π*_s mapped by the seed's χ.
 
     ``trlspi_kwargs`` go to ``TrLSPI`` (JSON-serialisable values, recorded in ``params``).

@@ -21,6 +21,7 @@ import os
 import tempfile
 import threading
 import time
+import warnings
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -107,6 +108,10 @@ def fit_mapping(
     return mapping, time.perf_counter() - t0
 
 
+def _messages(caught: list[warnings.WarningMessage]) -> list[str]:
+    return list(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught))
+
+
 def build_seed_artefacts(
     config: SweepConfig, out_dir: str | os.PathLike[str], seed: int, *, verbose: int = 0
 ) -> dict[str, Any]:
@@ -135,12 +140,14 @@ def build_seed_artefacts(
         sarsa_time = time.perf_counter() - t0
         ev = evaluate(sarsa, source_env, n_episodes=_SARSA_EVAL_EPISODES, seed=seeds["sarsa"])
         sarsa_path = Path(sarsa.save(root / "sarsa"))
-        mapping, chi_time = fit_mapping(
-            source_env, gym.make(config.target_env_id),
-            n_source=config.n_source, n_target=config.n_target, scheme=config.chi_scheme,
-            source_seed=seeds["chi_source"], target_seed=seeds["chi_target"],
-            random_state=seeds["chi_fit"], verbose=max(0, verbose - 1), **config.mapping_kwargs,
-        )
+        with warnings.catch_warnings(record=True) as caught:  # kept in meta.json, not lost in logs
+            warnings.simplefilter("always")
+            mapping, chi_time = fit_mapping(
+                source_env, gym.make(config.target_env_id),
+                n_source=config.n_source, n_target=config.n_target, scheme=config.chi_scheme,
+                source_seed=seeds["chi_source"], target_seed=seeds["chi_target"],
+                random_state=seeds["chi_fit"], verbose=max(0, verbose - 1), **config.mapping_kwargs,
+            )
         mapping_path = Path(mapping.save(root / "mapping"))
         meta = {
             "format": _FORMAT,
@@ -150,6 +157,8 @@ def build_seed_artefacts(
             "seeds": seeds,
             "sarsa_time_s": sarsa_time,
             "chi_fit_time_s": chi_time,
+            "chi_fit_times": getattr(mapping, "fit_times_", {}),
+            "chi_fit_warnings": _messages(caught),
             "sarsa_eval": {
                 "episodes": _SARSA_EVAL_EPISODES,
                 "mean_length": float(ev.mean_length),

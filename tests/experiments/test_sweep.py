@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import json
+import math
+import shutil
 
 import pytest
 
@@ -17,14 +20,18 @@ from gym_transfer.experiments import (
     write_report,
 )
 from gym_transfer.experiments.methods import _REGISTRY, random_method
+from gym_transfer.experiments.pipeline import artefact_dir
 
 # timing columns differ between two identical runs; everything else must not
 TIMING = {"lspi_time_s", "sample_time_s", "chi_fit_time_s", "eval_time_s", "run_time_s"}
 
 BASELINES = ("random-uniform", "random-episodes")
+METHODS = (*BASELINES, "trlspi-nearest", "trlspi-simulate")
+# χ small enough to fit in about a second
 TINY = dict(
     grid=(200, 400), seeds=(0, 1), n_eval_episodes=3, max_control_steps=400,
-    n_source=300, n_target=200, sarsa_episodes=10,
+    n_source=300, n_target=200, sarsa_episodes=20,
+    mapping_kwargs={"n_atoms": 20, "n_pseudo_inputs": 20, "gp_max_iter": 20, "sc_max_iter": 5},
 )
 
 
@@ -37,21 +44,21 @@ def _comparable(rows):
 @pytest.fixture(scope="module")
 def tiny_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
-    cfg = SweepConfig(methods=BASELINES, **TINY)
+    cfg = SweepConfig(methods=METHODS, **TINY)
     return cfg, out, run_sweep(cfg, out, n_jobs=1, verbose=0)
 
 
 def test_tiny_sweep_writes_schema_plot_and_table(tiny_sweep):
     cfg, out, res = tiny_sweep
-    assert res.n_executed == cfg.n_runs == 8 and res.n_failed == 0
+    assert res.n_executed == cfg.n_runs == 16 and res.n_failed == 0
     with (out / "results.csv").open() as fh:
         reader = csv.DictReader(fh)
         assert tuple(reader.fieldnames or ()) == COLUMNS
         raw = list(reader)
-    assert len(raw) == 8
+    assert len(raw) == 16
     rows = read_rows(out / "results.csv")
     assert {(r["method"], r["n_samples"], r["seed"]) for r in rows} == {
-        (m, n, s) for m in BASELINES for n in cfg.grid for s in cfg.seeds
+        (m, n, s) for m in METHODS for n in cfg.grid for s in cfg.seeds
     }
     for r in rows:
         assert r["error"] == ""
@@ -59,14 +66,45 @@ def test_tiny_sweep_writes_schema_plot_and_table(tiny_sweep):
         assert r["eval_episodes"] == 3 and r["n_train"] == r["n_samples"]
         assert r["lspi_iterations"] >= 1 and r["lspi_time_s"] > 0
         assert 0 < r["diag_action_share_min"] <= 0.5
+        transfer = r["method"].startswith("trlspi")
+        assert r["kind"] == ("transfer" if transfer else "baseline")
+        for col in ("chi_fit_time_s", "diag_pool_coverage", "diag_chi_std_mean"):
+            assert (r[col] >= 0) if transfer else math.isnan(r[col]), (r["method"], col)
     # uniform-state samples cover the sampling box; episodes from near upright do not
     spread = {r["method"]: r["diag_state_spread_mean"] for r in rows}
     assert spread["random-uniform"] > 0.9 > 0.7 > spread["random-episodes"]
+    # one π*_s, χ and source pool per seed, saved in the areas' formats
+    for s in cfg.seeds:
+        meta = json.loads((artefact_dir(out, s) / "meta.json").read_text())
+        assert meta["format"] == "gym_transfer.experiments.SeedArtefacts" and meta["pool_size"] == 400
+        assert {"sarsa", "mapping", "source_pool"} == set(meta["files"])
+        assert all((artefact_dir(out, s) / f).exists() for f in meta["files"].values())
     files = write_report(out)
     assert files.plot_png.exists() and files.plot_png.stat().st_size > 10_000
     md = files.table_md.read_text()
-    assert "| quantity | paper: transfer | paper: random | ours: random-uniform | ours: random-episodes |" in md
+    assert "| quantity | paper: transfer | paper: random | ours: random-uniform | ours: random-episodes | ours: trlspi-nearest | ours: trlspi-simulate |" in md
     assert "## The paper's conclusions" in md
+    for c in (1, 2, 3):  # each conclusion tested for each TrLSPI mode
+        assert f"| {c} | trlspi-nearest |" in md and f"| {c} | trlspi-simulate |" in md
+
+
+def test_artefacts_are_built_once_and_reused(tiny_sweep, tmp_path, monkeypatch):
+    cfg, out, _ = tiny_sweep
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    mapping_file = artefact_dir(copy, 0) / "mapping.npz"
+    before = mapping_file.stat().st_mtime_ns
+    import gym_transfer.experiments.pipeline as pipeline
+
+    def no_fit(*args, **kwargs):
+        raise AssertionError("χ was fit again")
+
+    monkeypatch.setattr(pipeline, "fit_mapping", no_fit)
+    # a longer grid re-collects only the source pool; χ and π*_s are reused
+    res = run_sweep(cfg.replace(grid=(200, 400, 600)), copy, verbose=0)
+    assert res.n_executed == 8 and res.n_failed == 0
+    assert mapping_file.stat().st_mtime_ns == before
+    assert json.loads((artefact_dir(copy, 0) / "meta.json").read_text())["pool_size"] == 600
 
 
 def test_resume_skips_finished_runs(tmp_path, monkeypatch):
@@ -109,6 +147,9 @@ def test_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     assert res.n_executed == 2 and res.n_skipped == 2
 
 
+# warnings.catch_warnings is process-wide, so under the threading backend χ's fit warnings
+# (recorded into meta.json) can escape from one thread while another records
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_same_seeds_same_rows(tiny_sweep, tmp_path):
     cfg, _, res = tiny_sweep
     again = run_sweep(cfg, tmp_path, n_jobs=2, backend="threading", verbose=0)
@@ -165,5 +206,5 @@ def test_tiny_sweep_on_a_local_dask_cluster(tiny_sweep, tmp_path):
     cfg, _, res = tiny_sweep
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, Client(cluster):
         on_dask = run_sweep(cfg, tmp_path, backend="dask", verbose=0)
-    assert on_dask.n_executed == 8 and on_dask.n_failed == 0
+    assert on_dask.n_executed == 16 and on_dask.n_failed == 0
     assert _comparable(on_dask.rows) == _comparable(res.rows)
