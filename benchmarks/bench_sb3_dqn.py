@@ -46,6 +46,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import gym_transfer
 from gym_transfer import Transitions, collect_transitions
+from gym_transfer.agents import transfer_diagnostics
 from gym_transfer.sb3 import TransferReplayBuffer, prefill_replay_buffer
 
 CAP = 3000  # control-step cap (PoleSwingUp-v0's max_episode_steps)
@@ -78,7 +79,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--n-source", type=int, default=5000, help="random Mountain Car samples to fit χ on")
     p.add_argument("--n-target", type=int, default=2000, help="random Pole Swing-Up samples to fit χ on")
     p.add_argument("--n-transfer", type=int, default=5000, help="source samples transferred per seed")
-    p.add_argument("--sarsa-episodes", type=int, default=100, help="SARSA(λ) episodes for π*_s")
+    p.add_argument("--sarsa-episodes", type=int, default=300, help="SARSA(λ) episodes for π*_s")
     p.add_argument("--transfer-fraction", type=float, default=0.25, help="keep-apart arm's batch share")
     p.add_argument("--out", default="results", help="output folder")
     p.add_argument("--resume", action="store_true",
@@ -127,9 +128,9 @@ def source_policy(args: argparse.Namespace, source: gym.Env) -> Any | None:
 
 
 def diagnostics(t: Transitions) -> str:
-    distinct = len(np.unique(np.hstack([t.obs, t.actions[:, None]]), axis=0))
-    right = float(np.mean(t.actions == t.n_actions - 1))
-    return f"{len(t)} samples, {distinct} distinct, {right:.0%} action {t.n_actions - 1}"
+    d = transfer_diagnostics(t)
+    return (f"{d['n']} samples, {d['n_distinct']} distinct, action shares "
+            f"{[round(f, 2) for f in d['action_fractions']]}, state std {[round(x, 3) for x in d['obs_std']]}")
 
 
 # ------------------------------------------------------------------ one run

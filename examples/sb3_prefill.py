@@ -34,6 +34,7 @@ from stable_baselines3 import DQN
 
 import gym_transfer
 from gym_transfer import Transitions, collect_transitions
+from gym_transfer.agents import transfer_diagnostics
 from gym_transfer.sb3 import prefill_replay_buffer
 
 
@@ -44,8 +45,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--n-source", type=int, default=5000, help="random Mountain Car samples to fit χ on")
     p.add_argument("--n-target", type=int, default=2000, help="random Pole Swing-Up samples to fit χ on")
     p.add_argument("--n-transfer", type=int, default=2000, help="source samples to transfer")
-    p.add_argument("--sarsa-episodes", type=int, default=50, help="SARSA(λ) episodes on Mountain Car")
-    p.add_argument("--timesteps", type=int, default=5000, help="DQN environment steps")
+    p.add_argument("--sarsa-episodes", type=int, default=300, help="SARSA(λ) episodes on Mountain Car")
+    p.add_argument("--timesteps", type=int, default=10_000, help="DQN environment steps")
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     return p.parse_args(argv)
@@ -77,11 +78,12 @@ def source_samples(args: argparse.Namespace, source: gym.Env, mapping) -> Transi
 
 
 def describe(t: Transitions) -> str:
-    distinct = len(np.unique(np.hstack([t.obs, t.actions[:, None]]), axis=0))
-    share = np.bincount(t.actions, minlength=t.n_actions) / len(t)
+    """Spread and balance of a batch: χ collapsing towards the mean target triplet shows as
+    few distinct samples, unbalanced actions and a small state std (see DESIGN.md)."""
+    d = transfer_diagnostics(t)
     return (
-        f"{len(t)} samples, {distinct} distinct, action shares {np.round(share, 2).tolist()}, "
-        f"state std {np.round(t.obs.std(axis=0), 3).tolist()}"
+        f"{d['n']} samples, {d['n_distinct']} distinct, action shares "
+        f"{np.round(d['action_fractions'], 2).tolist()}, state std {np.round(d['obs_std'], 3).tolist()}"
     )
 
 

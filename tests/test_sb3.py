@@ -340,3 +340,47 @@ def test_docstring_examples():
 
     result = doctest.testmod(gym_transfer.sb3, optionflags=doctest.ELLIPSIS)
     assert result.attempted >= 5 and result.failed == 0
+
+
+# ------------------------------------------------------------ example, bench
+def _load_script(path: str):
+    import importlib.util
+    from pathlib import Path
+
+    file = Path(__file__).resolve().parents[1] / path
+    spec = importlib.util.spec_from_file_location(file.stem, file)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+TINY_MAPPING = ["--n-source", "300", "--n-target", "200", "--n-transfer", "200", "--sarsa-episodes", "3"]
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # χ's ConvergenceWarning on so few samples
+def test_example_runs_as_written(tmp_path, capsys):
+    example = _load_script("examples/sb3_prefill.py")
+    saved = tmp_path / "chi"
+    example.main([*TINY_MAPPING, "--timesteps", "300", "--eval-episodes", "2", "--save-mapping", str(saved)])
+    out = capsys.readouterr().out
+    assert "prefilled the replay buffer with 200 transferred samples" in out
+    assert "greedy policy: mean control steps" in out
+    example.main(["--mapping", f"{saved}.npz", "--n-transfer", "100", "--sarsa-episodes", "3", "--timesteps", "100",
+                  "--eval-episodes", "1"])
+    assert "prefilled the replay buffer with 100 transferred samples" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_benchmark_smoke_and_resume(tmp_path):
+    bench = _load_script("benchmarks/bench_sb3_dqn.py")
+    common = [*TINY_MAPPING, "--timesteps", "200", "--seeds", "1", "--eval-freq", "100", "--eval-episodes", "2",
+              "--out", str(tmp_path)]
+    bench.main(["--arms", "dqn", *common])
+    bench.main(["--arms", "dqn,transfer,pool,keep-apart", "--resume", *common])
+    rows = (tmp_path / "sb3_dqn.csv").read_text().splitlines()
+    assert [r.split(",")[:3] for r in rows[1:]] == [
+        ["dqn", "0", "0"], ["transfer", "0", "200"], ["pool", "0", "200"], ["keep-apart", "0", "200"]]
+    table = (tmp_path / "sb3_dqn.md").read_text()
+    assert "| transfer | 200 |" in table and "transferred: 200 samples" in table
+    assert len((tmp_path / "sb3_dqn_curves.csv").read_text().splitlines()) == 1 + 4 * 2
