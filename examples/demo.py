@@ -2,8 +2,8 @@
 
 1. One random-policy episode of each task, printed, and an ``rgb_array`` frame of each
    saved as PNG under ``results/demo/``.
-2. A small reproduction sweep — 3 seeds, a coarse grid, few evaluation episodes, smaller
-   χ samples — with all four methods (LSPI on uniform / episode random samples, TrLSPI
+2. A small reproduction sweep — 3 seeds, a coarse grid, few evaluation episodes — with
+   all four methods (LSPI on uniform / episode random samples, TrLSPI
    "nearest" / "simulate"); it prints the table beside the paper's numbers and saves the
    plot as ``results/demo/fig5.png``. A few minutes on 2 cores.
 
@@ -71,13 +71,10 @@ def main() -> None:
 
     print("\n== 2. A small reproduction of the paper's Fig. 5 ==")
     config = SweepConfig(
-        grid=(1000, 2000, 4000, 8000),
-        seeds=(0, 1, 2),
-        n_eval_episodes=5,
-        n_source=2000,  # the paper: 5,000 / 2,000; smaller here to stay within minutes
-        n_target=1000,
-        sarsa_episodes=200,
-    )
+        grid=(1000, 2000, 4000, 8000, 16000),  # the paper: 500, 1,000, ..., 20,000
+        seeds=(0, 1, 2),  # the full run: 10
+        n_eval_episodes=5,  # the full run: 10
+    )  # χ from 5,000 / 2,000 random samples and SARSA(λ) for π*_s, as in the full run
     sweep_dir = args.out / "sweep"
     if args.fresh and sweep_dir.exists():
         shutil.rmtree(sweep_dir)

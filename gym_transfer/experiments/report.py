@@ -59,7 +59,12 @@ def _ok(rows: Rows) -> list[Mapping[str, Any]]:
 
 
 def _methods(rows: Rows) -> list[str]:
-    return list(dict.fromkeys(r["method"] for r in rows))
+    """Methods of the rows: baselines first, each group in registry order."""
+    from gym_transfer.experiments.methods import available_methods
+
+    order = {m: i for i, m in enumerate(available_methods())}
+    kinds = {r["method"]: r["kind"] for r in rows}
+    return sorted(kinds, key=lambda m: (kinds[m] != "baseline", order.get(m, len(order)), m))
 
 
 def _values(rows: Rows, method: str, n: int | None, metric: str) -> np.ndarray:
@@ -221,7 +226,7 @@ def verdict_table(verdicts: Sequence[Verdict]) -> str:
             t = mv.test
             unit = " s" if mv.metric.endswith("_s") else ""
             est = "–" if t.n_pairs == 0 else f"{t.mean:+.3g}{unit} [{t.low:+.3g}, {t.high:+.3g}]"
-            p = "–" if not math.isfinite(t.p_value) else f"{t.p_value:.3g}"
+            p = "–" if not math.isfinite(t.p_value) else ("< 1e-3" if t.p_value < 1e-3 else f"{t.p_value:.3g}")
             lines.append(f"| {v.conclusion} | {mv.method} | {est} | {p} | {t.n_pairs} | {mv.status} | {mv.note} |")
     return "\n".join(lines)
 

@@ -166,7 +166,10 @@ def conclusion_verdicts(
         # Conclusion 2: LSPI iterations over all n
         b = _hardest_baseline(index, baselines, "lspi_iterations", ns_all, seeds, False)
         t = paired_bootstrap(_matrix(index, m, "lspi_iterations", ns_all, seeds) - b, **kw)
-        per[2].append(MethodVerdict(2, m, _status(t, -1), t, "lspi_iterations", tuple(ns_all)))
+        conv = _matrix(index, m, "converged", ns_all, seeds)
+        capped = float(np.mean(conv[~np.isnan(conv)] == 0)) if np.any(~np.isnan(conv)) else float("nan")
+        note = f"{capped:.0%} of its runs stopped at max_iter without converging" if capped > 0 else ""
+        per[2].append(MethodVerdict(2, m, _status(t, -1), t, "lspi_iterations", tuple(ns_all), note))
         # Conclusion 3: LSPI wall time at the largest n, to a policy not significantly worse
         top = [ns_all[-1]]
         b = _hardest_baseline(index, baselines, "lspi_time_s", top, seeds, False)
