@@ -8,11 +8,17 @@ the target env as a generative model at the mapped state and action
 (``mode="simulate"``), and run LSPI to convergence on them.
 
 Data flow: source ``Transitions`` → (subsample ``n_transfer``) → ``mapping.transfer`` →
-target ``Transitions`` (``transferred_``) → :class:`~gym_transfer.agents.lspi.LSPI`.
+(+ random target samples when ``mix_fraction > 0``) → target ``Transitions``
+(``transferred_``) → :class:`~gym_transfer.agents.lspi.LSPI`.
+
+The options beyond the paper (issue 7, ``docs/variants.md``) are off by default:
+``actions="all"``, ``balance_actions``, ``replace=False``, ``k_nearest``, ``std_quantile``
+(passed to ``mapping.transfer``) and ``mix_fraction``.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -30,35 +36,33 @@ from gym_transfer._validation import (
 from gym_transfer.agents._common import EnvSpec, NotFittedError, check_fitted, env_spec
 from gym_transfer.agents.basis import Basis
 from gym_transfer.agents.lspi import LSPI, check_basis
-from gym_transfer.transitions import Transitions
+from gym_transfer.mapping.diagnostics import diagnostics
+from gym_transfer.transitions import Transitions, collect_transitions
 
 __all__ = ["TrLSPI", "transfer_diagnostics"]
 
 
-def transfer_diagnostics(transferred: Transitions) -> dict[str, Any]:
+def transfer_diagnostics(
+    transferred: Transitions, mapping: Any = None, source: Transitions | None = None
+) -> dict[str, Any]:
     """Spread and balance of a batch of transferred samples.
 
     The design's measured risk is χ collapsing towards the mean target triplet:
     "nearest" then picks few distinct pool samples and the decoded actions are
     unbalanced, and LSPI cannot estimate Q for an action it rarely sees. These numbers
-    make that visible.
+    make that visible. A thin wrapper of :func:`gym_transfer.mapping.diagnostics`
+    (without ``mapping`` the pool-relative entries are NaN).
 
     Returns
     -------
     dict
         ``n``; ``n_distinct`` (distinct (s, a, s′) rows); ``action_fractions``
         (list, per action); ``obs_std`` (list, per state dimension);
-        ``terminated_fraction``.
+        ``terminated_fraction``; and the further keys of
+        :func:`gym_transfer.mapping.diagnostics` (``spread_ratio``, ``coverage``,
+        ``chi_std_mean``, ...).
     """
-    trip = transferred.triplets()
-    counts = np.bincount(transferred.actions, minlength=transferred.n_actions)
-    return {
-        "n": len(transferred),
-        "n_distinct": int(np.unique(trip, axis=0).shape[0]),
-        "action_fractions": (counts / max(1, len(transferred))).tolist(),
-        "obs_std": transferred.obs.std(axis=0).tolist(),
-        "terminated_fraction": float(transferred.terminated.mean()),
-    }
+    return diagnostics(mapping, transferred, source=source)
 
 
 class TrLSPI:
@@ -90,18 +94,41 @@ class TrLSPI:
         LSPI basis; default :func:`~gym_transfer.agents.basis.default_basis`.
     gamma : float in [0, 1), default=0.95
     random_state : None, int or Generator
-        Seeds the subsampling, the mapping's transfer and LSPI.
+        Seeds the subsampling, the mapping's transfer, the mixed-in samples and LSPI.
+    actions : {"decoded", "all"}, default="decoded"
+        ``"all"`` (``mode="simulate"`` only): every target action at each χ-mapped state.
+        To keep the total at ``n_transfer``, ``⌈n_transfer / n_actions⌉`` source samples
+        are transferred and the result is cut to ``n_transfer``.
+    balance_actions : bool, default=False
+        Rank-based re-balancing of χ's decoded actions (see ``InterTaskMapping.transfer``).
+    replace : bool, default=True
+        ``False``: ``"nearest"`` picks each pool sample at most once per pass.
+    k_nearest : int, default=1
+        ``"nearest"``: a pool sample drawn among the k nearest.
+    std_quantile : float in (0, 1], optional
+        Drop the transferred samples whose χ uncertainty is above this quantile. The set
+        LSPI sees then has about ``std_quantile · n_transfer`` samples (fewer than the
+        other methods at the same n; there is no refill).
+    mix_fraction : float in [0, 1), default=0.0
+        Mixing: ``round(mix_fraction · n_transfer)`` of the samples are random target
+        samples (one step from uniformly drawn states in ``env.unwrapped.sampling_bounds``,
+        random actions — the uniform random scheme), the rest transferred, so the total
+        stays ``n_transfer`` and comparisons at equal n are fair.
     **lspi_kwargs
         Passed to :class:`LSPI` (``tol``, ``max_iter``, ``ridge``, ``verbose``).
 
     Attributes
     ----------
     transferred_ : Transitions
-        The target-task samples LSPI learned from.
+        The target-task samples LSPI learned from (the transferred ones first, then the
+        ``n_mixed_`` random ones).
     source_used_ : Transitions
         The source samples that were transferred.
+    n_mixed_ : int
+        Random target samples mixed in.
     diagnostics_ : dict
-        :func:`transfer_diagnostics` of ``transferred_``.
+        :func:`gym_transfer.mapping.diagnostics` of ``transferred_`` (with ``source_used_``
+        for ``chi_std_mean``), plus ``n_mixed``.
     lspi_ : LSPI
         The fitted learner; ``predict``/``q_values`` delegate to it.
     n_iter_ : int
@@ -121,6 +148,13 @@ class TrLSPI:
         basis: Basis | None = None,
         gamma: float = 0.95,
         random_state: int | np.random.Generator | None = None,
+        *,
+        actions: Literal["decoded", "all"] = "decoded",
+        balance_actions: bool = False,
+        replace: bool = True,
+        k_nearest: int = 1,
+        std_quantile: float | None = None,
+        mix_fraction: float = 0.0,
         **lspi_kwargs: Any,
     ) -> None:
         owner = type(self).__name__
@@ -136,6 +170,31 @@ class TrLSPI:
         if mode not in ("nearest", "simulate"):
             raise param_error("mode", owner, "one of 'nearest', 'simulate'", mode)
         self.mode = mode
+        if actions not in ("decoded", "all"):
+            raise param_error("actions", owner, "one of 'decoded', 'all'", actions)
+        if actions == "all" and mode != "simulate":
+            raise param_error("actions", owner, "'decoded' when mode='nearest' (a pool sample has one action)", actions)
+        for name, flag in (("balance_actions", balance_actions), ("replace", replace)):
+            if not isinstance(flag, bool | np.bool_):
+                raise param_error(name, owner, "a bool", flag, TypeError)
+        check_positive_int(k_nearest, "k_nearest", owner)
+        if mode == "simulate" and (not replace or k_nearest > 1):
+            raise param_error("replace" if not replace else "k_nearest", owner,
+                              "left at its default when mode='simulate' (no pool look-up)",
+                              replace if not replace else k_nearest)
+        if k_nearest > 1 and not replace:
+            raise param_error("k_nearest", owner, "1 when replace=False", k_nearest)
+        if std_quantile is not None:
+            check_in_range(std_quantile, "std_quantile", owner, 0.0, 1.0, low_closed=False)
+        check_in_range(mix_fraction, "mix_fraction", owner, 0.0, 1.0, high_closed=False)
+        if mix_fraction > 0 and getattr(env.unwrapped, "sampling_bounds", None) is None:
+            raise param_error("env", owner, "an env with sampling_bounds when mix_fraction > 0", type(env.unwrapped).__name__)
+        self.actions = actions
+        self.balance_actions = bool(balance_actions)
+        self.replace = bool(replace)
+        self.k_nearest = int(k_nearest)
+        self.std_quantile = std_quantile
+        self.mix_fraction = float(mix_fraction)
         self.random_state = random_state
         self._rng = check_random_state(random_state, "random_state", owner)
         check_in_range(gamma, "gamma", owner, 0.0, 1.0, high_closed=False)
@@ -151,6 +210,7 @@ class TrLSPI:
         self.lspi_: LSPI | None = None
         self.transferred_: Transitions | None = None
         self.source_used_: Transitions | None = None
+        self.n_mixed_ = 0
         self.diagnostics_: dict[str, Any] | None = None
         self.n_iter_ = 0
         self.converged_ = False
@@ -198,14 +258,38 @@ class TrLSPI:
         """
         source = self._check_mapping()
         rng = self._rng
-        if len(source) > self.n_transfer:
+        n_mix = int(round(self.mix_fraction * self.n_transfer))
+        n_tr = self.n_transfer - n_mix
+        n_actions = len(self._spec.action_values)
+        # actions="all" gives n_actions transitions per source sample: fewer sources, same n.
+        n_src = math.ceil(n_tr / n_actions) if self.actions == "all" else n_tr
+        if len(source) > n_src:
             # Without replacement: each source sample at most once (Alg. 5, step 5).
-            idx = np.sort(rng.choice(len(source), size=self.n_transfer, replace=False))
+            idx = np.sort(rng.choice(len(source), size=n_src, replace=False))
             source = source[idx]
+        # Only the options that differ from the paper's are passed: a mapping without
+        # them (duck-typed) still works for the default method.
+        options: dict[str, Any] = {}
+        if self.actions != "decoded":
+            options["actions"] = self.actions
+        if self.balance_actions:
+            options["balance_actions"] = True
+        if not self.replace:
+            options["replace"] = False
+        if self.k_nearest != 1:
+            options["k_nearest"] = self.k_nearest
+        if self.std_quantile is not None:
+            options["std_quantile"] = self.std_quantile
         t0 = time.perf_counter()
         transferred = self.mapping.transfer(
-            source, mode=self.mode, env=self.env, random_state=int(rng.integers(2**31 - 1))
+            source, mode=self.mode, env=self.env, random_state=int(rng.integers(2**31 - 1)), **options
         )
+        if self.actions == "all":
+            transferred = transferred[: n_tr]
+        if n_mix > 0:
+            # The uniform random scheme (collect_transitions(states="uniform")).
+            mixed = collect_transitions(self.env, n_mix, seed=int(rng.integers(2**31 - 1)), states="uniform")
+            transferred = Transitions.concatenate([transferred, mixed])
         self.transfer_time_ = time.perf_counter() - t0
         if not isinstance(transferred, Transitions) or transferred.obs_dim != self._spec.obs_dim or not np.array_equal(
             transferred.action_values, self._spec.action_values
@@ -219,7 +303,8 @@ class TrLSPI:
         self.lspi_time_ = time.perf_counter() - t0
         self.source_used_ = source
         self.transferred_ = transferred
-        self.diagnostics_ = transfer_diagnostics(transferred)
+        self.n_mixed_ = n_mix
+        self.diagnostics_ = {**diagnostics(self.mapping, transferred, source=source), "n_mixed": n_mix}
         self.lspi_ = lspi
         self.n_iter_ = lspi.n_iter_
         self.converged_ = lspi.converged_

@@ -3,14 +3,16 @@ sparse projection (Alg. 3), similarity pairing and a sparse pseudo-input GP (Alg
 
 One responsibility per module: ``_scaling`` (standardisation), ``sparse_coding``
 (Eqs. 6–7 and the penalty convention), ``projection`` (Eq. 8), ``similarity`` (pairing),
-``spgp`` (FITC in torch), ``inter_task`` (the estimator), ``_io`` (safe files).
+``spgp`` (FITC in torch), ``inter_task`` (the estimator), ``diagnostics`` (spread,
+diversity, action balance, coverage of a transfer), ``_io`` (safe files).
 """
 
 from __future__ import annotations
 
+from gym_transfer.mapping.diagnostics import diagnostics
 from gym_transfer.mapping.inter_task import InterTaskMapping
 from gym_transfer.mapping.projection import sparse_project
-from gym_transfer.mapping.similarity import nearest_indices, pair_by_similarity
+from gym_transfer.mapping.similarity import assign_nearest, nearest_indices, pair_by_similarity
 from gym_transfer.mapping.sparse_coding import lasso, learn_dictionary, solver_penalties
 from gym_transfer.mapping.spgp import SparseGP, fitc_nlml
 
@@ -24,4 +26,6 @@ __all__ = [
     "sparse_project",
     "pair_by_similarity",
     "nearest_indices",
+    "assign_nearest",
+    "diagnostics",
 ]

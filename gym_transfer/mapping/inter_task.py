@@ -9,6 +9,12 @@ Data flow of :meth:`InterTaskMapping.fit`, top to bottom:
 5. Alg. 4 — pair each target activation with its nearest source activation;
 6. fit a sparse pseudo-input GP (FITC) from the paired source triplets to the target
    triplets: that regressor is χ.
+
+Options beyond the paper (issue 7; the defaults are the paper's method, see
+``docs/variants.md``): ``include_rewards`` (reward-aware similarity, the paper's §7),
+``metric`` ("euclidean", "cosine", "mahalanobis"), and in :meth:`InterTaskMapping.transfer`
+``actions="all"``, ``balance_actions``, ``replace=False``, ``k_nearest`` and the SPGP
+uncertainty filters ``std_quantile`` / ``max_std``.
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from gym_transfer._validation import (
 from gym_transfer.mapping._io import read_npz, write_npz
 from gym_transfer.mapping._scaling import Standardizer
 from gym_transfer.mapping.projection import sparse_project
-from gym_transfer.mapping.similarity import nearest_indices, pair_by_similarity
+from gym_transfer.mapping.similarity import assign_nearest, pair_by_similarity
 from gym_transfer.mapping.sparse_coding import learn_dictionary, solver_penalties
 from gym_transfer.mapping.spgp import SparseGP
 from gym_transfer.transitions import Transitions, env_action_values
@@ -77,7 +83,19 @@ class InterTaskMapping:
         Solver of Eq. 8: coordinate descent, or the paper's interior-point method
         (cvxpy + Clarabel, one batched problem, ~20x slower).
     metric : str or callable, default="euclidean"
-        Similarity of Alg. 4 between activations (a scikit-learn NearestNeighbors metric).
+        Similarity of Alg. 4 between activations: ``"euclidean"`` (the paper's),
+        ``"cosine"`` (by angle), ``"mahalanobis"`` (covariance of the pooled source and
+        target activations plus a relative ridge), any other scikit-learn
+        NearestNeighbors metric name, or a callable. See
+        :mod:`gym_transfer.mapping.similarity`.
+    include_rewards : bool, default=False
+        Reward-aware similarity (the paper's §7 proposal against negative transfer):
+        each task's reward, standardised with that task's own mean and std, is appended
+        to its standardised triplets *before* Algs. 1–3, so the coded vectors, the atoms
+        (Alg. 1 then learns ``n_outputs_ + 1`` atoms of width ``n_features_in_ + 1``, Alg. 2
+        atoms of width ``n_outputs_ + 1``) and the Alg. 4 similarity all see it. The SPGP
+        still maps source triplets to target triplets (rewards are not predicted), so
+        :meth:`predict` and :meth:`transfer` are unchanged.
     n_pseudo_inputs : int, default=100
         M of the SPGP.
     gp_max_iter : int, default=100
@@ -148,6 +166,7 @@ class InterTaskMapping:
         sc_max_iter: int = 10,
         projection_solver: Literal["cd", "cvxpy"] = "cd",
         metric: str | Callable[[np.ndarray, np.ndarray], float] = "euclidean",
+        include_rewards: bool = False,
         n_pseudo_inputs: int = 100,
         gp_max_iter: int = 100,
         gp_multi_output: Literal["shared", "independent"] = "shared",
@@ -162,6 +181,7 @@ class InterTaskMapping:
         self.sc_max_iter = sc_max_iter
         self.projection_solver = projection_solver
         self.metric = metric
+        self.include_rewards = include_rewards
         self.n_pseudo_inputs = n_pseudo_inputs
         self.gp_max_iter = gp_max_iter
         self.gp_multi_output = gp_multi_output
@@ -181,6 +201,8 @@ class InterTaskMapping:
             raise param_error("projection_solver", owner, "one of 'cd', 'cvxpy'", self.projection_solver)
         if not (isinstance(self.metric, str) or callable(self.metric)):
             raise param_error("metric", owner, "a metric name or a callable", type(self.metric).__name__, TypeError)
+        if not isinstance(self.include_rewards, bool | np.bool_):
+            raise param_error("include_rewards", owner, "a bool", self.include_rewards, TypeError)
         check_positive_int(self.n_pseudo_inputs, "n_pseudo_inputs", owner)
         check_positive_int(self.gp_max_iter, "gp_max_iter", owner, minimum=0)
         if self.gp_multi_output not in ("shared", "independent"):
@@ -216,10 +238,16 @@ class InterTaskMapping:
         s_scaler, t_scaler = Standardizer.fit(Xs_raw), Standardizer.fit(Xt_raw)
         Xs, Xt = s_scaler.transform(Xs_raw), t_scaler.transform(Xt_raw)
         d_t = Xt.shape[1]
+        # The coded vectors: the triplets, plus each task's standardised reward when
+        # include_rewards (the paper's §7). The SPGP below always works on the triplets.
+        Vs, Vt = Xs, Xt
+        if self.include_rewards:
+            Vs = np.hstack([Xs, Standardizer.fit(source.rewards[:, None]).transform(source.rewards[:, None])])
+            Vt = np.hstack([Xt, Standardizer.fit(target.rewards[:, None]).transform(target.rewards[:, None])])
         times["standardise"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        alg1 = learn_dictionary(Xs, d_t, self.alpha_code_, c=self.c, max_iter=self.sc_max_iter,
+        alg1 = learn_dictionary(Vs, Vt.shape[1], self.alpha_code_, c=self.c, max_iter=self.sc_max_iter,
                                 rng=rng, progress=progress, desc="Alg. 1 (unify dimensions)")
         times["alg1_unify"] = time.perf_counter() - t0
         conv["alg1_unify"] = alg1.converged
@@ -233,7 +261,7 @@ class InterTaskMapping:
 
         t0 = time.perf_counter()
         # Eq. 8 on the unit-norm atoms Z/√c; codes back to the paper's units (φ = φ'/√c).
-        Phi, n_bad = sparse_project(Xt, alg2.atoms / sqrt_c, self.alpha_project_, solver=self.projection_solver)
+        Phi, n_bad = sparse_project(Vt, alg2.atoms / sqrt_c, self.alpha_project_, solver=self.projection_solver)
         Phi = Phi / sqrt_c
         times["alg3_projection"] = time.perf_counter() - t0
         conv["alg3_projection"] = n_bad == 0
@@ -346,8 +374,19 @@ class InterTaskMapping:
         mode: Literal["nearest", "simulate"] = "nearest",
         env: gym.Env | None = None,
         random_state: int | np.random.Generator | None = None,
+        *,
+        actions: Literal["decoded", "all"] = "decoded",
+        balance_actions: bool = False,
+        replace: bool = True,
+        k_nearest: int = 1,
+        std_quantile: float | None = None,
+        max_std: float | None = None,
     ) -> Transitions:
         """Map source transitions into the target task (Alg. 5, lines 6–9).
+
+        The defaults are the paper's method; the keyword-only options are the variants
+        of issue 7 (``docs/variants.md``), applied in this order: uncertainty filter →
+        action re-balancing → pool look-up or simulation.
 
         Parameters
         ----------
@@ -369,13 +408,42 @@ class InterTaskMapping:
         env : gymnasium.Env, optional
             The target env; required for ``"simulate"``.
         random_state : None, int or numpy Generator
-            Seeds the env's reset in the per-sample ``"simulate"`` path.
+            Seeds the env's reset in the per-sample ``"simulate"`` path and the draw
+            among the ``k_nearest``.
+        actions : {"decoded", "all"}, default="decoded"
+            ``"all"`` (``"simulate"`` only): χ is used for the state alone and every
+            target action is applied at each mapped state — exact action balance, and
+            ``n_actions`` transitions per source sample, ordered state by state.
+        balance_actions : bool, default=False
+            Re-balance the decoded actions by rank: the samples are sorted by χ's
+            predicted action value and split into ``n_actions`` equal groups (sizes
+            differ by at most one), the group with the lowest values getting the lowest
+            action value, and so on. χ's ordering of actions is kept, its imbalance is
+            not. The triplet's action value is replaced before the ``"nearest"`` look-up.
+        replace : bool, default=True
+            ``"nearest"`` only. ``False``: each pool sample at most once (greedy unique
+            assignment, :func:`~gym_transfer.mapping.similarity.assign_nearest`); when
+            more samples are transferred than the pool holds, the pool is reused in
+            passes, each pool sample ``⌊n/m⌋`` or ``⌈n/m⌉`` times.
+        k_nearest : int, default=1
+            ``"nearest"`` with ``replace=True`` only: a pool sample drawn uniformly among
+            the ``k_nearest`` nearest to each prediction (seeded by ``random_state``).
+        std_quantile : float in (0, 1], optional
+            Drop the samples whose χ prediction is most uncertain: the uncertainty of a
+            sample is the SPGP predictive std averaged over the standardised target
+            dimensions, and only samples at or below its ``std_quantile`` quantile are
+            kept (about ``std_quantile · n``). Dropping, not weighting: LSPI takes no
+            sample weights.
+        max_std : float > 0, optional
+            The same filter with an absolute threshold on that uncertainty (1 = as wide
+            as the target pool). Not together with ``std_quantile``.
 
         Returns
         -------
         Transitions
-            ``len(source_transitions)`` target-task transitions. ``"simulate"`` marks
-            non-terminal ones ``truncated`` (their successors are not followed), as
+            One target transition per kept source sample (``n_actions`` of them with
+            ``actions="all"``). ``"simulate"`` marks non-terminal ones ``truncated``
+            (their successors are not followed), as
             ``collect_transitions(states="uniform")`` does.
         """
         owner = "InterTaskMapping.transfer"
@@ -384,21 +452,93 @@ class InterTaskMapping:
         if src.triplet_dim != self.n_features_in_:
             raise param_error("source_transitions", owner, f"of triplet width {self.n_features_in_} as in fit",
                               f"width {src.triplet_dim}")
-        Y = np.asarray(self.predict(src.triplets(), return_std=False))
+        if mode not in ("nearest", "simulate"):
+            raise param_error("mode", owner, "one of 'nearest', 'simulate'", mode)
+        if actions not in ("decoded", "all"):
+            raise param_error("actions", owner, "one of 'decoded', 'all'", actions)
+        if actions == "all" and mode != "simulate":
+            raise param_error("actions", owner, "'decoded' when mode='nearest' (a pool sample has one action)", actions)
+        if actions == "all" and balance_actions:
+            raise param_error("balance_actions", owner, "False when actions='all' (already balanced)", balance_actions)
+        for name, flag in (("balance_actions", balance_actions), ("replace", replace)):
+            if not isinstance(flag, bool | np.bool_):
+                raise param_error(name, owner, "a bool", flag, TypeError)
+        check_positive_int(k_nearest, "k_nearest", owner)
+        if k_nearest > 1 and not replace:
+            raise param_error("k_nearest", owner, "1 when replace=False", k_nearest)
+        if mode == "simulate" and (not replace or k_nearest > 1):
+            raise param_error("replace" if not replace else "k_nearest", owner,
+                              "left at its default when mode='simulate' (no pool look-up)",
+                              replace if not replace else k_nearest)
+        if std_quantile is not None and max_std is not None:
+            raise param_error("max_std", owner, "None when std_quantile is given", max_std)
+        if std_quantile is not None:
+            check_in_range(std_quantile, "std_quantile", owner, 0.0, 1.0, low_closed=False)
+        if max_std is not None:
+            check_in_range(max_std, "max_std", owner, 0.0, math.inf, low_closed=False, high_closed=False)
+        if mode == "simulate" and env is None:
+            raise param_error("env", owner, "a target gymnasium.Env when mode='simulate'", None)
+        rng = check_random_state(random_state, "random_state", owner)
+
+        Y, sd = self.predict(src.triplets(), return_std=True)
+        if std_quantile is not None or max_std is not None:
+            u = self.uncertainty(sd)
+            thr = float(np.quantile(u, std_quantile)) if std_quantile is not None else float(max_std)  # type: ignore[arg-type]
+            keep = u <= thr
+            if not keep.any():
+                raise ValueError(
+                    f"InterTaskMapping.transfer: no sample has a χ uncertainty <= max_std={max_std} "
+                    f"(smallest {u.min():.3g}); raise max_std."
+                )
+            Y = Y[keep]
+        d = self.target_.obs_dim
+        if balance_actions:
+            Y = Y.copy()
+            Y[:, d] = self.target_.action_values[self._balanced_actions(Y[:, d])]
         if mode == "nearest":
             pool = self.target_ if target_pool is None else _check_transitions(target_pool, "target_pool", owner, 1)
             if pool.triplet_dim != self.n_outputs_:
                 raise param_error("target_pool", owner, f"of triplet width {self.n_outputs_}", f"width {pool.triplet_dim}")
             P = (pool.triplets() - self.target_mean_) / self.target_scale_
-            idx = nearest_indices((Y - self.target_mean_) / self.target_scale_, P)
+            idx = assign_nearest((Y - self.target_mean_) / self.target_scale_, P, replace=bool(replace),
+                                 k_nearest=int(k_nearest), rng=rng)
             return pool[idx]
-        if mode == "simulate":
-            if env is None:
-                raise param_error("env", owner, "a target gymnasium.Env when mode='simulate'", None)
-            return self._simulate(Y, env, random_state)
-        raise param_error("mode", owner, "one of 'nearest', 'simulate'", mode)
+        assert env is not None
+        return self._simulate(Y, env, rng, all_actions=actions == "all")
 
-    def _simulate(self, Y: np.ndarray, env: gym.Env, random_state: Any) -> Transitions:
+    def uncertainty(self, std: np.ndarray) -> np.ndarray:
+        """Per-sample χ uncertainty: the predictive std averaged over the standardised
+        target dimensions (1 = as wide as the target pool the mapping was fit on).
+
+        Parameters
+        ----------
+        std : ndarray of shape (n, n_outputs_)
+            From ``predict(..., return_std=True)`` (target units).
+
+        Returns
+        -------
+        ndarray of shape (n,)
+        """
+        self._check_fitted("uncertainty")
+        return np.asarray(std / self.target_scale_).mean(axis=1)  # type: ignore[no-any-return]
+
+    def _balanced_actions(self, values: np.ndarray) -> np.ndarray:
+        """Rank-based decoding: equal groups by predicted action value (stable order)."""
+        av = self.target_.action_values
+        n, k = values.shape[0], av.shape[0]
+        order = np.argsort(values, kind="stable")
+        groups = np.empty(n, dtype=np.int64)
+        groups[order] = (np.arange(n) * k) // n  # group sizes differ by at most one
+        return np.argsort(av, kind="stable")[groups].astype(np.int64)
+
+    def diagnostics(self, transferred: Transitions, target_pool: Transitions | None = None,
+                    source: Transitions | None = None) -> dict[str, Any]:
+        """:func:`gym_transfer.mapping.diagnostics` of this mapping."""
+        from gym_transfer.mapping.diagnostics import diagnostics
+
+        return diagnostics(self, transferred, target_pool=target_pool, source=source)
+
+    def _simulate(self, Y: np.ndarray, env: gym.Env, rng: np.random.Generator, all_actions: bool = False) -> Transitions:
         owner = "InterTaskMapping.transfer"
         d = self.target_.obs_dim
         space = env.observation_space
@@ -408,13 +548,17 @@ class InterTaskMapping:
         bounds = getattr(base, "sampling_bounds", None)
         lo, hi = (np.asarray(b, dtype=np.float64) for b in (bounds if bounds is not None else (space.low, space.high)))
         states = np.clip(Y[:, :d], lo, hi)
-        actions = self.decode_actions(Y)
+        if all_actions:  # every action at every mapped state, state by state
+            k = env_action_values(env).shape[0]
+            states = np.repeat(states, k, axis=0)
+            actions = np.tile(np.arange(k, dtype=np.int64), Y.shape[0])
+        else:
+            actions = self.decode_actions(Y)
         dyn = getattr(base, "dynamics", None)
         if callable(dyn):
             nxt, rew, term = dyn(states, actions)
             nxt, rew, term = np.asarray(nxt, float), np.asarray(rew, float), np.asarray(term, bool)
         else:
-            rng = check_random_state(random_state, "random_state", owner)
             env.reset(seed=int(rng.integers(2**31 - 1)))
             nxt, rew, term = np.empty_like(states), np.empty(len(states)), np.zeros(len(states), bool)
             for i, s in enumerate(states):
@@ -429,7 +573,7 @@ class InterTaskMapping:
                            truncated=~term, action_values=env_action_values(env))
 
     # ------------------------------------------------------------ save / load
-    _PARAMS = ("n_atoms", "beta", "sigma", "c", "sc_max_iter", "projection_solver", "n_pseudo_inputs",
+    _PARAMS = ("n_atoms", "beta", "sigma", "c", "sc_max_iter", "projection_solver", "include_rewards", "n_pseudo_inputs",
                "gp_max_iter", "gp_multi_output", "device", "verbose")
 
     def save(self, path: str | os.PathLike[str]) -> Path:
