@@ -147,9 +147,17 @@ def test_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     assert res.n_executed == 2 and res.n_skipped == 2
 
 
-# warnings.catch_warnings is process-wide, so under the threading backend χ's fit warnings
-# (recorded into meta.json) can escape from one thread while another records
-@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+# warnings.catch_warnings is process-wide, so with runs in threads (threading backend, Dask
+# with processes=False) the solvers' convergence warnings, recorded or silenced per run,
+# can escape from one thread while another holds the filters
+THREADED = [
+    pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning"),
+    pytest.mark.filterwarnings("ignore::gym_transfer.agents.ConvergenceWarning"),
+]
+
+
+@THREADED[0]
+@THREADED[1]
 def test_same_seeds_same_rows(tiny_sweep, tmp_path):
     cfg, _, res = tiny_sweep
     again = run_sweep(cfg, tmp_path, n_jobs=2, backend="threading", verbose=0)
@@ -200,6 +208,8 @@ def test_unknown_method_is_rejected(tmp_path):
 
 
 @pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="dask.distributed not installed")
+@THREADED[0]
+@THREADED[1]
 def test_tiny_sweep_on_a_local_dask_cluster(tiny_sweep, tmp_path):
     from distributed import Client, LocalCluster
 
