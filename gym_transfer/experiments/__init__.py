@@ -70,3 +70,5 @@ __all__ = [
     "write_report",
     "training_diagnostics",
 ]
+
+from gym_transfer.experiments import variants as variants  # noqa: E402  (registers the issue-7 variants)

@@ -1,0 +1,136 @@
+"""Transfer variants beyond the paper (issue 7), registered in the method registry.
+
+Each variant is TrLSPI with one or more of the options of ``InterTaskMapping`` /
+``TrLSPI`` that the paper does not have (``docs/variants.md``). They were chosen on the
+*tuning* seeds 1000-1004 (``benchmarks/tune_variants.py``), never on the reported
+sweep's seeds 0-9.
+
+Transfer-time options (``actions``, ``replace``, ``mix_fraction``, ...) reuse the seed's χ.
+Fit-time options (``include_rewards``, ``metric``) need their own χ: :func:`variant_method`
+refits it once per seed on *the same* random samples and seed as the seed's χ (so only the
+option differs) and caches it next to it, ``<artefacts>/seed_k/mapping_<tag>.npz``
+(a file lock keeps parallel workers from fitting it twice).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import json
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gym_transfer.experiments.methods import RunContext, Trained, register_method, trlspi_method
+
+__all__ = ["variant_method", "VARIANTS"]
+
+_MEMO: dict[str, Any] = {}
+
+
+def _tag(changes: Mapping[str, Any]) -> str:
+    text = json.dumps(dict(changes), sort_keys=True)
+    return f"{zlib.crc32(text.encode()):08x}"
+
+
+def variant_mapping(art: Any, changes: Mapping[str, Any]) -> Any:
+    """The seed's χ refit with ``changes`` to its parameters (cached on disk and in memory).
+
+    Same source/target samples (``art.mapping.source_``, ``target_``) and the same fit
+    seed (``art.meta["seeds"]["chi_fit"]``) as the seed's own χ.
+    """
+    from gym_transfer.mapping import InterTaskMapping
+
+    path = Path(art.root) / f"mapping_{_tag(changes)}.npz"
+    key = str(path.resolve())
+    if key in _MEMO:
+        return _MEMO[key]
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one fit per seed even with parallel workers
+        try:
+            if path.exists():
+                chi = InterTaskMapping.load(path)
+            else:
+                base = art.mapping
+                params = {k: getattr(base, k) for k in InterTaskMapping._PARAMS}
+                params["metric"] = base.metric
+                params.update(changes)
+                params["verbose"] = 0
+                chi = InterTaskMapping(random_state=int(art.meta["seeds"]["chi_fit"]), **params)
+                chi.fit(base.source_, base.target_)
+                chi.save(path)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    _MEMO[key] = chi
+    return chi
+
+
+@dataclass
+class _ArtefactView:
+    """The seed's artefacts with another χ (duck-types ``SeedArtefacts`` for the builder)."""
+
+    mapping: Any
+    source_pool: Any
+    meta: dict[str, Any]
+    root: Path
+    chi_fit_time_s: float
+
+
+def _variant_build(ctx: RunContext, *, mode: str, mapping_changes: Mapping[str, Any], **trlspi_kwargs: Any) -> Trained:
+    art = ctx.artefacts
+    assert art is not None, "variants declare needs_artefacts=True"
+    if mapping_changes:
+        chi = variant_mapping(art, mapping_changes)
+        view = _ArtefactView(chi, art.source_pool, art.meta, Path(art.root),
+                             float(sum(v for k, v in chi.fit_times_.items() if k != "total")))
+        ctx = dataclasses.replace(ctx, artefacts=view)  # type: ignore[arg-type]
+    return trlspi_method(mode, **trlspi_kwargs)(ctx)
+
+
+@dataclass(frozen=True)
+class _VariantBuilder:
+    """Picklable ``RunContext -> Trained`` with its parameters attached."""
+
+    params: Mapping[str, Any]
+    needs_artefacts: bool = True
+
+    def __call__(self, ctx: RunContext) -> Trained:
+        return _variant_build(ctx, **self.params)
+
+
+def variant_method(mode: str = "nearest", mapping_changes: Mapping[str, Any] | None = None,
+                   **trlspi_kwargs: Any) -> _VariantBuilder:
+    """Builder: TrLSPI with ``trlspi_kwargs`` on a χ refit with ``mapping_changes``.
+
+    Parameters
+    ----------
+    mode : {"nearest", "simulate"}
+    mapping_changes : dict, optional
+        ``InterTaskMapping`` parameters that differ from the seed's χ (e.g.
+        ``{"include_rewards": True}``); empty: the seed's χ itself.
+    **trlspi_kwargs
+        ``TrLSPI`` options (``actions``, ``replace``, ``mix_fraction``, ...).
+    """
+    return _VariantBuilder({"mode": mode, "mapping_changes": dict(mapping_changes or {}), **trlspi_kwargs})
+
+
+#: name -> (builder, description); registered on import (the lead's sweep includes them).
+VARIANTS: dict[str, tuple[_VariantBuilder, str]] = {
+    "trlspi-simulate-allactions": (
+        variant_method("simulate", actions="all"),
+        "TrLSPI simulate, χ for states only, every action queried at each mapped state (n/2 states)",
+    ),
+    "trlspi-simulate-allactions-mix50": (
+        variant_method("simulate", actions="all", mix_fraction=0.5),
+        "as trlspi-simulate-allactions on n/2, plus n/2 uniform random target samples",
+    ),
+    "trlspi-nearest-unique-rewards": (
+        variant_method("nearest", mapping_changes={"include_rewards": True}, replace=False, balance_actions=True),
+        "TrLSPI nearest without replacement, balanced actions, χ with reward-aware similarity (§7)",
+    ),
+}
+
+for _name, (_builder, _desc) in VARIANTS.items():
+    register_method(_name, _builder, kind="transfer", description=_desc, overwrite=True)
