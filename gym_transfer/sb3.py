@@ -103,6 +103,11 @@ class TransferReplayBuffer(ReplayBuffer):
     ----------
     n_transferred : int
         Number of samples in the transfer store.
+
+    Notes
+    -----
+    ``reset()`` (SB3's) empties the FIFO only. ``model.save`` stores no replay buffer;
+    ``model.save_replay_buffer`` (SB3's pickle) stores the transfer store with the FIFO.
     """
 
     def __init__(
