@@ -39,6 +39,28 @@ def _timed_sweep(config: SweepConfig, art_src: Path, n_jobs: int, backend: str |
         return elapsed, res.rows
 
 
+def _reference_speedup(n_tasks: int = 8, seconds: float = 0.5) -> float:
+    """Speed-up of n_jobs=2 over 1 on identical CPU-bound tasks of fixed *work*: what
+    the shared machine offers right now, the ceiling for the sweep's speed-up."""
+    from joblib import Parallel, delayed
+    from threadpoolctl import threadpool_limits
+
+    def work() -> None:
+        with threadpool_limits(1):
+            x = np.random.default_rng(0).random((200, 200))
+            for _ in range(int(seconds * 400)):
+                x = np.tanh(x @ x.T / 200.0)
+
+    Parallel(n_jobs=2)(delayed(work)() for _ in range(2))  # start the workers
+    t0 = time.perf_counter()
+    for _ in range(n_tasks):
+        work()
+    seq = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Parallel(n_jobs=2)(delayed(work)() for _ in range(n_tasks))
+    return seq / (time.perf_counter() - t0)
+
+
 def _estimate_full(rows: list[dict], n_seeds: int, speedup: float) -> dict[str, float]:
     """Seconds of the paper's full sweep, from run time ≈ a + b·n per method."""
     total = 0.0
@@ -82,6 +104,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             t2.append(e2)
 
     seq, par = statistics.median(t1), statistics.median(t2)
+    reference = _reference_speedup()
     speedup = seq / par
     full = _estimate_full(rows, 10, speedup)
     figures = {
@@ -92,6 +115,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "sweep_n_jobs1_s": seq,
         "sweep_n_jobs2_s": par,
         "speedup_n_jobs2": speedup,
+        "reference_speedup_n_jobs2": reference,
         "full_sweep_estimate_n_jobs1_min": (full["sequential_s"] + 10 * artefacts_s / len(config.seeds)) / 60,
         "full_sweep_estimate_n_jobs2_min": (full["n_jobs2_s"] + 10 * artefacts_s / len(config.seeds) / speedup) / 60,
     }
@@ -99,7 +123,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
           f"{len(config.methods)} methods, {config.n_eval_episodes} eval episodes), median of {repeats}:")
     print(f"  artefacts per seed: {figures['artefacts_per_seed_s']:.1f} s "
           f"(SARSA(λ) {figures['sarsa_per_seed_s']:.1f} s, χ fit {figures['chi_fit_per_seed_s']:.1f} s)")
-    print(f"  n_jobs=1: {seq:.1f} s   n_jobs=2: {par:.1f} s   speed-up {speedup:.2f}x")
+    print(f"  n_jobs=1: {seq:.1f} s   n_jobs=2: {par:.1f} s   speed-up {speedup:.2f}x "
+          f"(a pure CPU-bound reference gets {reference:.2f}x on this machine now)")
     print(f"  full sweep (paper grid, 10 seeds, 4 methods) estimated: "
           f"{figures['full_sweep_estimate_n_jobs1_min']:.0f} min with n_jobs=1, "
           f"{figures['full_sweep_estimate_n_jobs2_min']:.0f} min with n_jobs=2")

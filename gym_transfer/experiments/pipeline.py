@@ -232,7 +232,7 @@ class SeedArtefacts:
 # Per-process cache: a worker loads each seed's artefacts once, not once per run.
 _CACHE: dict[tuple[str, float], SeedArtefacts] = {}
 _CACHE_LOCK = threading.Lock()
-_CACHE_MAX = 4
+_CACHE_MAX = 16  # ~1-2 MB on disk per seed; covers a 10-seed sweep without reloads
 
 
 def load_seed_artefacts(config: SweepConfig, out_dir: str | os.PathLike[str], seed: int) -> SeedArtefacts:

@@ -17,11 +17,14 @@ from __future__ import annotations
 import dataclasses
 import fcntl
 import json
+import warnings
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from sklearn.exceptions import ConvergenceWarning
 
 from gym_transfer.experiments.methods import RunContext, Trained, register_method, trlspi_method
 
@@ -59,7 +62,11 @@ def variant_mapping(art: Any, changes: Mapping[str, Any]) -> Any:
                 params.update(changes)
                 params["verbose"] = 0
                 chi = InterTaskMapping(random_state=int(art.meta["seeds"]["chi_fit"]), **params)
-                chi.fit(base.source_, base.target_)
+                with warnings.catch_warnings():
+                    # the seed's own χ records its solver notes in meta.json; a refit's
+                    # (same budgets, same notes) would only repeat them once per worker
+                    warnings.simplefilter("ignore", ConvergenceWarning)
+                    chi.fit(base.source_, base.target_)
                 chi.save(path)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
@@ -86,7 +93,7 @@ def _variant_build(ctx: RunContext, *, mode: str, mapping_changes: Mapping[str, 
         view = _ArtefactView(chi, art.source_pool, art.meta, Path(art.root),
                              float(sum(v for k, v in chi.fit_times_.items() if k != "total")))
         ctx = dataclasses.replace(ctx, artefacts=view)  # type: ignore[arg-type]
-    return trlspi_method(mode, **trlspi_kwargs)(ctx)
+    return trlspi_method(mode, **trlspi_kwargs)(ctx)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
