@@ -35,7 +35,6 @@ from gym_transfer.experiments import (  # noqa: E402
     get_method,
     paired_bootstrap,
     register_method,
-    trlspi_method,
 )
 from gym_transfer.experiments.variants import variant_method  # noqa: E402
 
@@ -54,6 +53,9 @@ CANDIDATES = {
     "simulate-rewards-all": variant_method("simulate", mapping_changes={"include_rewards": True}, actions="all"),
     "nearest-cosine-unique-balance": variant_method(
         "nearest", mapping_changes={"metric": "cosine"}, replace=False, balance_actions=True),
+    # round 2 (after seeds 1000-1004; checked on 1005-1009): is it the mixing or χ?
+    "simulate-mix50": variant_method("simulate", mix_fraction=0.5),
+    "simulate-all-mix75": variant_method("simulate", actions="all", mix_fraction=0.75),
 }
 PAPER = ("trlspi-nearest", "trlspi-simulate")
 BASELINES = ("random-uniform", "random-episodes")

@@ -124,18 +124,21 @@ def variant_method(mode: str = "nearest", mapping_changes: Mapping[str, Any] | N
 
 
 #: name -> (builder, description); registered on import (the lead's sweep includes them).
+#: Chosen on tuning seeds 1000-1009 (docs/variants.md): none beat random-uniform there.
 VARIANTS: dict[str, tuple[_VariantBuilder, str]] = {
     "trlspi-simulate-allactions": (
         variant_method("simulate", actions="all"),
-        "TrLSPI simulate, χ for states only, every action queried at each mapped state (n/2 states)",
+        "TrLSPI simulate, χ for states only, both actions at each of n/2 mapped states "
+        "(exact action balance; tests whether imbalance is the cause of negative transfer)",
     ),
     "trlspi-simulate-allactions-mix50": (
         variant_method("simulate", actions="all", mix_fraction=0.5),
-        "as trlspi-simulate-allactions on n/2, plus n/2 uniform random target samples",
+        "n/2 samples as trlspi-simulate-allactions (n/4 mapped states) + n/2 uniform random target samples",
     ),
-    "trlspi-nearest-unique-rewards": (
-        variant_method("nearest", mapping_changes={"include_rewards": True}, replace=False, balance_actions=True),
-        "TrLSPI nearest without replacement, balanced actions, χ with reward-aware similarity (§7)",
+    "trlspi-nearest-unique-mix50": (
+        variant_method("nearest", replace=False, mix_fraction=0.5),
+        "n/2 nearest pool samples without replacement (the whole χ pool once n/2 >= its 2,000) "
+        "+ n/2 uniform random target samples",
     ),
 }
 
