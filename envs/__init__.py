@@ -19,6 +19,7 @@ package first and so works in a fresh interpreter.
 from __future__ import annotations
 
 import gymnasium as gym
+
 from gym_transfer.envs.mountain_car import MountainCarEnv, mountain_car_dynamics
 from gym_transfer.envs.pole_swing_up import PoleSwingUpEnv, pole_swing_up_dynamics
 

@@ -14,6 +14,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
+
+from gym_transfer._validation import check_in_range, param_error
 from gym_transfer.envs._common import (
     ARRAY_OPS,
     SCALAR_OPS,
@@ -22,9 +25,6 @@ from gym_transfer.envs._common import (
     check_reset_state,
     import_pygame,
 )
-from gymnasium import spaces
-
-from gym_transfer._validation import check_in_range, param_error
 
 __all__ = ["PoleSwingUpEnv", "pole_swing_up_dynamics"]
 

@@ -37,6 +37,8 @@ _LAZY = {
     "evaluate": "gym_transfer.agents",
     "prefill_replay_buffer": "gym_transfer.sb3",
     "TransferPrefillCallback": "gym_transfer.sb3",
+    "TransferReplayBuffer": "gym_transfer.sb3",
+    "EvalResult": "gym_transfer.agents",
 }
 
 __all__ = ["Transitions", "collect_transitions", "register_envs", "__version__", *_LAZY]
@@ -55,6 +57,10 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover
-    from gym_transfer.agents import LSPI, SarsaLambda, TrLSPI, evaluate
-    from gym_transfer.mapping import InterTaskMapping, SparseGP
-    from gym_transfer.sb3 import TransferPrefillCallback, prefill_replay_buffer
+    from gym_transfer.agents import LSPI, EvalResult, SarsaLambda, TrLSPI, evaluate  # noqa: F401
+    from gym_transfer.mapping import InterTaskMapping, SparseGP  # noqa: F401
+    from gym_transfer.sb3 import (  # noqa: F401
+        TransferPrefillCallback,
+        TransferReplayBuffer,
+        prefill_replay_buffer,
+    )

@@ -10,11 +10,11 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gym_transfer.envs import ENV_IDS, MountainCarEnv, PoleSwingUpEnv, register_envs
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gym_transfer
+from gym_transfer.envs import ENV_IDS, MountainCarEnv, PoleSwingUpEnv, register_envs
 
 # Warnings check_env may give that are expected, each with its reason:
 ALLOWED_WARNINGS = [

@@ -12,14 +12,15 @@ import math
 
 import numpy as np
 import pytest
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+from gymnasium.envs.classic_control.mountain_car import MountainCarEnv as GymMountainCar
+
 from gym_transfer.envs import (
     MountainCarEnv,
     PoleSwingUpEnv,
     mountain_car_dynamics,
     pole_swing_up_dynamics,
 )
-from gymnasium.envs.classic_control.cartpole import CartPoleEnv
-from gymnasium.envs.classic_control.mountain_car import MountainCarEnv as GymMountainCar
 
 G, M_CART, M_POLE, L, F, TAU = 9.8, 1.0, 0.1, 0.5, 10.0, 0.02
 

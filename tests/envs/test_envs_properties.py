@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-from gym_transfer.envs import ENV_IDS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from gym_transfer.envs import ENV_IDS
 
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

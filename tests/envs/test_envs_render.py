@@ -7,6 +7,7 @@ import builtins
 import gymnasium as gym
 import numpy as np
 import pytest
+
 from gym_transfer.envs import ENV_IDS, PoleSwingUpEnv
 
 
