@@ -40,6 +40,32 @@ BUILTIN_METRICS = ("euclidean", "cosine", "mahalanobis")
 #: Relative ridge of the Mahalanobis covariance (times the mean activation variance).
 MAHALANOBIS_RIDGE = 1e-2
 _CHUNK = 2048
+_TOP_K = 64
+
+
+def _pad(a: np.ndarray, width: int, value: float = 0) -> np.ndarray:
+    if a.shape[1] >= width:
+        return a
+    return np.hstack([a, np.full((a.shape[0], width - a.shape[1]), value, dtype=a.dtype)])
+
+
+def _top_k(
+    Q: np.ndarray, C: np.ndarray, c_sq: np.ndarray, free: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The (up to) k nearest free candidates of each query, sorted by (distance, index)."""
+    n_free = int(free.sum())
+    k = max(1, min(k, n_free))
+    idx = np.empty((Q.shape[0], k), dtype=np.int64)
+    dist = np.empty((Q.shape[0], k))
+    for s in range(0, Q.shape[0], _CHUNK):
+        D = _sq_dists(Q[s:s + _CHUNK], C, c_sq)
+        D[:, ~free] = np.inf
+        part = np.argpartition(D, k - 1, axis=1)[:, :k] if k < D.shape[1] else np.tile(np.arange(D.shape[1]), (D.shape[0], 1))
+        pd = np.take_along_axis(D, part, axis=1)
+        order = np.lexsort((part, pd), axis=1)
+        idx[s:s + _CHUNK] = np.take_along_axis(part, order, axis=1)
+        dist[s:s + _CHUNK] = np.take_along_axis(pd, order, axis=1)
+    return idx, dist
 
 
 def metric_transform(
@@ -183,16 +209,29 @@ def assign_nearest(
         free = np.ones(m, dtype=bool)
         n_pass = min(todo.size, m)
         assigned_in_pass = 0
+        # Each query keeps its K nearest candidates sorted; its proposal is the first free
+        # one, and the list is recomputed among the free candidates only when all K are
+        # taken — the same result as a full search each round, at a fraction of the cost.
+        lists, dists = _top_k(Q[todo], C, c_sq, free, _TOP_K)
+        ptr = np.zeros(todo.size, dtype=np.int64)
         while assigned_in_pass < n_pass:
-            best = np.empty(todo.size, dtype=np.int64)
-            best_d = np.empty(todo.size)
-            for s in range(0, todo.size, _CHUNK):
-                D = _sq_dists(Q[todo[s:s + _CHUNK]], C, c_sq)
-                D[:, ~free] = np.inf
-                best[s:s + _CHUNK] = D.argmin(axis=1)
-                best_d[s:s + _CHUNK] = D[np.arange(D.shape[0]), best[s:s + _CHUNK]]
+            rows = np.arange(todo.size)
+            while True:
+                taken = (ptr < lists.shape[1]) & ~free[lists[rows, np.minimum(ptr, lists.shape[1] - 1)]]
+                if not taken.any():
+                    break
+                ptr[taken] += 1
+            stale = ptr >= lists.shape[1]
+            if stale.any():
+                lists_s, dists_s = _top_k(Q[todo[stale]], C, c_sq, free, _TOP_K)
+                width = max(lists.shape[1], lists_s.shape[1])
+                lists, dists = _pad(lists, width), _pad(dists, width, np.inf)
+                lists[stale], dists[stale] = _pad(lists_s, width), _pad(dists_s, width, np.inf)
+                ptr[stale] = 0
+            best = lists[rows, ptr]
+            best_d = dists[rows, ptr]
             # each proposed candidate goes to its closest proposer (stable: lowest index on ties)
-            order = np.lexsort((np.arange(todo.size), best_d, best))
+            order = np.lexsort((rows, best_d, best))
             first = np.ones(order.size, dtype=bool)
             first[1:] = best[order][1:] != best[order][:-1]
             winners = order[first]
@@ -203,5 +242,5 @@ def assign_nearest(
             assigned_in_pass += winners.size
             keep = np.ones(todo.size, dtype=bool)
             keep[winners] = False
-            todo = todo[keep]
+            todo, lists, dists, ptr = todo[keep], lists[keep], dists[keep], ptr[keep]
     return out
