@@ -47,6 +47,37 @@ def test_assign_nearest_unique_by_hand():
     assert np.bincount(out, minlength=4).tolist() == [2, 2, 1, 1]
 
 
+def _greedy_reference(Q, C):
+    """Unique assignment by a full search each round (the definition, slow)."""
+    out, todo = np.empty(len(Q), dtype=int), list(range(len(Q)))
+    while todo:
+        free = np.ones(len(C), bool)
+        n_pass, done = min(len(todo), len(C)), 0
+        while done < n_pass:
+            D = ((Q[todo][:, None] - C[None]) ** 2).sum(-1)
+            D[:, ~free] = np.inf
+            best = D.argmin(1)
+            bd = D[np.arange(len(todo)), best]
+            win = {}
+            for i in np.lexsort((np.arange(len(todo)), bd)):
+                win.setdefault(best[i], i)
+            w = sorted(win.values(), key=lambda i: bd[i])[: n_pass - done]
+            for i in w:
+                out[todo[i]] = best[i]
+                free[best[i]] = False
+            done += len(w)
+            todo = [t for j, t in enumerate(todo) if j not in set(w)]
+    return out
+
+
+@pytest.mark.parametrize(("n", "m"), [(300, 200), (500, 90), (40, 40)])
+def test_assign_unique_matches_full_search(n, m):
+    rng = np.random.default_rng(n)
+    Q = rng.normal(size=(n, 3)) * 0.3  # collapsed queries: the top-k lists run out
+    C = rng.normal(size=(m, 3))
+    np.testing.assert_array_equal(assign_nearest(Q, C, replace=False), _greedy_reference(Q, C))
+
+
 def test_nearest_without_replacement_gives_distinct_pool_samples(mc_psu):
     src, tgt, _, chi = mc_psu
     plain = chi.transfer(src[:150])
@@ -73,7 +104,7 @@ def test_k_nearest_is_seeded_and_more_diverse(mc_psu):
     D = (((Y - chi.target_mean_) / chi.target_scale_)[:, None, :] - P[None]) ** 2
     rank = np.argsort(D.sum(-1), axis=1)[:, :5]
     ids = _row_ids(a, tgt)
-    assert all(i in r for i, r in zip(ids, rank))
+    assert all(i in r for i, r in zip(ids, rank, strict=True))
 
 
 # ------------------------------------------------------------------ actions
