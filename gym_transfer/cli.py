@@ -211,7 +211,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # ------------------------------------------------------------------ commands
+COMMAND_NAME = "command.txt"
+
+
 def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from pathlib import Path
+
     from gym_transfer.experiments import SweepConfig, run_sweep, write_report
 
     grid = args.grid if isinstance(args.grid, tuple) else _grid(args.grid)
@@ -228,10 +233,10 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
         config, args.out, n_jobs=args.n_jobs, backend=args.backend, scheduler=args.scheduler,
         resume=not args.no_resume, threads_per_run=args.threads_per_run, verbose=0 if args.quiet else 1,
     )
-    files = write_report(
-        args.out, result.rows, fixed_n_window=config.fixed_n_window,
-        command="gym-transfer " + shlex.join(argv),
-    )
+    command = "gym-transfer " + shlex.join(argv)
+    # kept beside the CSV so that `gym-transfer report` can quote it again
+    (Path(args.out) / COMMAND_NAME).write_text(command + "\n", encoding="utf-8")
+    files = write_report(args.out, result.rows, fixed_n_window=config.fixed_n_window, command=command)
     if not args.quiet:
         print(files.markdown)
     print(
@@ -255,7 +260,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
     cfg_path = out / CONFIG_NAME
     if cfg_path.exists():
         window = SweepConfig.from_dict(json.loads(cfg_path.read_text())["config"]).fixed_n_window
-    files = write_report(out, fixed_n_window=window)
+    cmd_path = out / COMMAND_NAME
+    command = cmd_path.read_text(encoding="utf-8").strip() if cmd_path.exists() else None
+    files = write_report(out, fixed_n_window=window, command=command)
     if not args.quiet:
         print(files.markdown)
     print(f"Wrote {files.summary_csv}, {files.plot_png}, {files.table_md}.")

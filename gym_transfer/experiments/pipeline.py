@@ -163,8 +163,9 @@ def build_seed_artefacts(
                 "episodes": _SARSA_EVAL_EPISODES,
                 "mean_length": float(ev.mean_length),
                 "mean_return": float(ev.mean_return),
-                # reaching the goal gives +1 (terminated), so a positive return is a success
-                "success_rate": float(np.mean(np.asarray(ev.returns) > 0)),
+                # MountainCar terminates only at the goal; a return can be <= 0 after a
+                # wall hit even when the goal was reached, so the return is not the signal
+                "success_rate": float(np.mean(np.asarray(ev.terminated))),
             },
             "files": {"sarsa": sarsa_path.name, "mapping": mapping_path.name},
             "pool_size": 0,

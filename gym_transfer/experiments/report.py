@@ -236,7 +236,7 @@ _DIAG = (
     ("diag_action_share_min", "least-used action share"),
     ("diag_state_spread_mean", "state spread / uniform box (mean over dims)"),
     ("diag_state_spread_min", "state spread (min over dims)"),
-    ("diag_pool_coverage", "χ pool coverage"),
+    ("diag_pool_coverage", "share of χ's target pool used (exact members)"),
     ("diag_chi_std_mean", "χ predictive std (mean)"),
     ("converged", "LSPI converged (fraction)"),
 )

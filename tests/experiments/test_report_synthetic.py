@@ -128,5 +128,5 @@ def test_tables_and_plot_tolerate_missing_values(tmp_path):
     rows = _rows(0, 0, 0, seeds=2)
     rows[0]["error"] = "boom"
     assert "Failed runs are excluded (1 of" in paper_table(rows)
-    assert "| χ pool coverage | – |" in diagnostics_table(rows)
+    assert "| share of χ's target pool used (exact members) | – |" in diagnostics_table(rows)
     assert plot_results(rows, tmp_path / "p.png").exists()
