@@ -12,8 +12,9 @@ Data flow: source ``Transitions`` → (subsample ``n_transfer``) → ``mapping.t
 (``transferred_``) → :class:`~gym_transfer.agents.lspi.LSPI`.
 
 The options beyond the paper (issue 7, ``docs/variants.md``) are off by default:
-``actions="all"``, ``balance_actions``, ``replace=False``, ``k_nearest``, ``std_quantile``
-(passed to ``mapping.transfer``) and ``mix_fraction``.
+``actions="all"``, ``balance_actions``, ``replace=False``, ``k_nearest``, ``std_quantile``,
+``posterior="sample"`` / ``posterior_scale`` (passed to ``mapping.transfer``) and
+``mix_fraction``.
 """
 
 from __future__ import annotations
@@ -114,6 +115,12 @@ class TrLSPI:
         samples (one step from uniformly drawn states in ``env.unwrapped.sampling_bounds``,
         random actions — the uniform random scheme), the rest transferred, so the total
         stays ``n_transfer`` and comparisons at equal n are fair.
+    posterior : {"mean", "sample"}, default="mean"
+        ``"sample"``: each mapped triplet is drawn from χ's SPGP predictive Gaussian
+        instead of being its mean (see ``InterTaskMapping.transfer``); the paper uses
+        the mean.
+    posterior_scale : float >= 0, default=1.0
+        ``posterior="sample"`` only: multiplies the predictive std.
     **lspi_kwargs
         Passed to :class:`LSPI` (``tol``, ``max_iter``, ``ridge``, ``verbose``).
 
@@ -155,6 +162,8 @@ class TrLSPI:
         k_nearest: int = 1,
         std_quantile: float | None = None,
         mix_fraction: float = 0.0,
+        posterior: Literal["mean", "sample"] = "mean",
+        posterior_scale: float = 1.0,
         **lspi_kwargs: Any,
     ) -> None:
         owner = type(self).__name__
@@ -187,6 +196,11 @@ class TrLSPI:
         if std_quantile is not None:
             check_in_range(std_quantile, "std_quantile", owner, 0.0, 1.0, low_closed=False)
         check_in_range(mix_fraction, "mix_fraction", owner, 0.0, 1.0, high_closed=False)
+        if posterior not in ("mean", "sample"):
+            raise param_error("posterior", owner, "one of 'mean', 'sample'", posterior)
+        posterior_scale = check_in_range(posterior_scale, "posterior_scale", owner, 0.0, math.inf, high_closed=False)
+        if posterior == "mean" and posterior_scale != 1.0:
+            raise param_error("posterior_scale", owner, "left at 1.0 when posterior='mean'", posterior_scale)
         if mix_fraction > 0 and getattr(env.unwrapped, "sampling_bounds", None) is None:
             raise param_error("env", owner, "an env with sampling_bounds when mix_fraction > 0", type(env.unwrapped).__name__)
         self.actions = actions
@@ -195,6 +209,8 @@ class TrLSPI:
         self.k_nearest = int(k_nearest)
         self.std_quantile = std_quantile
         self.mix_fraction = float(mix_fraction)
+        self.posterior = posterior
+        self.posterior_scale = posterior_scale
         self.random_state = random_state
         self._rng = check_random_state(random_state, "random_state", owner)
         check_in_range(gamma, "gamma", owner, 0.0, 1.0, high_closed=False)
@@ -280,6 +296,9 @@ class TrLSPI:
             options["k_nearest"] = self.k_nearest
         if self.std_quantile is not None:
             options["std_quantile"] = self.std_quantile
+        if self.posterior != "mean":
+            options["posterior"] = self.posterior
+            options["posterior_scale"] = self.posterior_scale
         t0 = time.perf_counter()
         transferred = self.mapping.transfer(
             source, mode=self.mode, env=self.env, random_state=int(rng.integers(2**31 - 1)), **options

@@ -13,8 +13,9 @@ Data flow of :meth:`InterTaskMapping.fit`, top to bottom:
 Options beyond the paper (issue 7; the defaults are the paper's method, see
 ``docs/variants.md``): ``include_rewards`` (reward-aware similarity, the paper's §7),
 ``metric`` ("euclidean", "cosine", "mahalanobis"), and in :meth:`InterTaskMapping.transfer`
-``actions="all"``, ``balance_actions``, ``replace=False``, ``k_nearest`` and the SPGP
-uncertainty filters ``std_quantile`` / ``max_std``.
+``actions="all"``, ``balance_actions``, ``replace=False``, ``k_nearest``, the SPGP
+uncertainty filters ``std_quantile`` / ``max_std`` and ``posterior="sample"`` (draw each
+mapped triplet from the SPGP's predictive Gaussian instead of taking its mean).
 """
 
 from __future__ import annotations
@@ -381,12 +382,14 @@ class InterTaskMapping:
         k_nearest: int = 1,
         std_quantile: float | None = None,
         max_std: float | None = None,
+        posterior: Literal["mean", "sample"] = "mean",
+        posterior_scale: float = 1.0,
     ) -> Transitions:
         """Map source transitions into the target task (Alg. 5, lines 6–9).
 
         The defaults are the paper's method; the keyword-only options are the variants
         of issue 7 (``docs/variants.md``), applied in this order: uncertainty filter →
-        action re-balancing → pool look-up or simulation.
+        posterior draw → action re-balancing → pool look-up or simulation.
 
         Parameters
         ----------
@@ -408,8 +411,8 @@ class InterTaskMapping:
         env : gymnasium.Env, optional
             The target env; required for ``"simulate"``.
         random_state : None, int or numpy Generator
-            Seeds the env's reset in the per-sample ``"simulate"`` path and the draw
-            among the ``k_nearest``.
+            Seeds the ``posterior="sample"`` draw, the env's reset in the per-sample
+            ``"simulate"`` path and the draw among the ``k_nearest``.
         actions : {"decoded", "all"}, default="decoded"
             ``"all"`` (``"simulate"`` only): χ is used for the state alone and every
             target action is applied at each mapped state — exact action balance, and
@@ -437,6 +440,20 @@ class InterTaskMapping:
         max_std : float > 0, optional
             The same filter with an absolute threshold on that uncertainty (1 = as wide
             as the target pool). Not together with ``std_quantile``.
+        posterior : {"mean", "sample"}, default="mean"
+            ``"mean"`` (the paper's): χ's output is the SPGP's predictive mean, which
+            regresses towards the mean target triplet. ``"sample"``: each kept triplet
+            is drawn from the SPGP's predictive Gaussian, independently per output
+            dimension, ``mean + posterior_scale · std · N(0, 1)`` in the standardised
+            target units of the fit, then mapped back to the original units as
+            :meth:`predict` does (the std includes the SPGP's noise variance). The draw
+            (seeded by ``random_state``) replaces the triplet *before* the action
+            decoding, the ``"nearest"`` look-up or the ``"simulate"`` query (whose state
+            is then clipped into the sampling bounds as always); the uncertainty filter
+            still ranks by the std, not by the draw.
+        posterior_scale : float >= 0, default=1.0
+            ``posterior="sample"`` only: multiplies the predictive std (0 gives the mean,
+            without consuming random numbers).
 
         Returns
         -------
@@ -476,6 +493,11 @@ class InterTaskMapping:
             check_in_range(std_quantile, "std_quantile", owner, 0.0, 1.0, low_closed=False)
         if max_std is not None:
             check_in_range(max_std, "max_std", owner, 0.0, math.inf, low_closed=False, high_closed=False)
+        if posterior not in ("mean", "sample"):
+            raise param_error("posterior", owner, "one of 'mean', 'sample'", posterior)
+        scale = check_in_range(posterior_scale, "posterior_scale", owner, 0.0, math.inf, high_closed=False)
+        if posterior == "mean" and scale != 1.0:
+            raise param_error("posterior_scale", owner, "left at 1.0 when posterior='mean'", posterior_scale)
         if mode == "simulate" and env is None:
             raise param_error("env", owner, "a target gymnasium.Env when mode='simulate'", None)
         rng = check_random_state(random_state, "random_state", owner)
@@ -490,7 +512,9 @@ class InterTaskMapping:
                     f"InterTaskMapping.transfer: no sample has a χ uncertainty <= max_std={max_std} "
                     f"(smallest {u.min():.3g}); raise max_std."
                 )
-            Y = Y[keep]
+            Y, sd = Y[keep], sd[keep]
+        if posterior == "sample" and scale > 0:
+            Y = self._sample_posterior(Y, sd, scale, rng)
         d = self.target_.obs_dim
         if balance_actions:
             Y = Y.copy()
@@ -505,6 +529,28 @@ class InterTaskMapping:
             return pool[idx]
         assert env is not None
         return self._simulate(Y, env, rng, all_actions=actions == "all")
+
+    def _sample_posterior(self, mean: np.ndarray, std: np.ndarray, scale: float,
+                          rng: np.random.Generator) -> np.ndarray:
+        """Draws from χ's predictive Gaussian (independent per output dimension).
+
+        Parameters
+        ----------
+        mean, std : ndarray of shape (n, n_outputs_)
+            ``predict(..., return_std=True)`` (target units).
+        scale : float
+            Multiplies the std.
+        rng : numpy Generator
+
+        Returns
+        -------
+        ndarray of shape (n, n_outputs_)
+            In target units.
+        """
+        z = rng.standard_normal(mean.shape)
+        mu_s = (mean - self.target_mean_) / self.target_scale_  # standardised, as the SPGP's output
+        sd_s = std / self.target_scale_
+        return np.asarray((mu_s + scale * sd_s * z) * self.target_scale_ + self.target_mean_)
 
     def uncertainty(self, std: np.ndarray) -> np.ndarray:
         """Per-sample χ uncertainty: the predictive std averaged over the standardised
