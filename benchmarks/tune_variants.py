@@ -56,6 +56,18 @@ CANDIDATES = {
     # round 2 (after seeds 1000-1004; checked on 1005-1009): is it the mixing or χ?
     "simulate-mix50": variant_method("simulate", mix_fraction=0.5),
     "simulate-all-mix75": variant_method("simulate", actions="all", mix_fraction=0.75),
+    # posterior draws instead of χ's mean (docs/variants.md, "Sampling χ's posterior"), seeds 1000-1009
+    "simulate-post": variant_method("simulate", posterior="sample"),
+    "simulate-all-post": variant_method("simulate", actions="all", posterior="sample"),
+    "simulate-all-post2": variant_method("simulate", actions="all", posterior="sample", posterior_scale=2.0),
+    "simulate-all-post-mix50": variant_method("simulate", actions="all", posterior="sample", mix_fraction=0.5),
+    "nearest-post": variant_method("nearest", posterior="sample"),
+    # round 2 of the posterior draws (after seeing round 1 on all ten tuning seeds)
+    "simulate-post2": variant_method("simulate", posterior="sample", posterior_scale=2.0),
+    "simulate-all-post3": variant_method("simulate", actions="all", posterior="sample", posterior_scale=3.0),
+    "simulate-all-post4": variant_method("simulate", actions="all", posterior="sample", posterior_scale=4.0),
+    "simulate-all-post2-mix50": variant_method("simulate", actions="all", posterior="sample", posterior_scale=2.0,
+                                               mix_fraction=0.5),
 }
 PAPER = ("trlspi-nearest", "trlspi-simulate")
 BASELINES = ("random-uniform", "random-episodes")

@@ -140,6 +140,11 @@ VARIANTS: dict[str, tuple[_VariantBuilder, str]] = {
         "n/2 nearest pool samples without replacement (the whole χ pool once n/2 >= its 2,000) "
         "+ n/2 uniform random target samples",
     ),
+    "trlspi-simulate-posterior-allactions": (
+        variant_method("simulate", actions="all", posterior="sample"),
+        "as trlspi-simulate-allactions, but each mapped state drawn from χ's SPGP predictive Gaussian "
+        "(mean + std·N(0,1), posterior_scale 1) instead of its mean, clipped into the sampling bounds",
+    ),
 }
 
 for _name, (_builder, _desc) in VARIANTS.items():
