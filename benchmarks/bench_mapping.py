@@ -26,7 +26,8 @@ from gym_transfer.mapping import InterTaskMapping, sparse_project
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads")
+    ap.add_argument("--repeats", type=int, default=3, help="timed fits per target scheme")
     ap.add_argument("--skip-cvxpy", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -35,16 +36,26 @@ def main() -> None:
     src = collect_transitions(mc, 5000, seed=args.seed)
     for states in ("episodes", "uniform"):
         tgt = collect_transitions(psu, 2000, seed=args.seed, states=states)
+        # Timing and memory apart: tracemalloc hooks every allocation and slowed the
+        # sparse-coding stages ~10x when both were measured in one fit.
+        walls, fits = [], []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                chi = InterTaskMapping(random_state=args.seed, verbose=0).fit(src, tgt)
+            walls.append(time.perf_counter() - t0)
+            fits.append(chi.fit_times_)
         tracemalloc.start()
-        t0 = time.perf_counter()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            chi = InterTaskMapping(random_state=args.seed, verbose=0).fit(src, tgt)
-        wall = time.perf_counter() - t0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            InterTaskMapping(random_state=args.seed, verbose=0).fit(src, tgt)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        print(f"\n== target samples: {states} ==  fit {wall:.2f} s, tracemalloc peak {peak / 2**20:.0f} MiB")
-        for k, v in chi.fit_times_.items():
+        print(f"\n== target samples: {states} ==  fit {np.median(walls):.2f} s (median of {args.repeats}), "
+              f"tracemalloc peak {peak / 2**20:.0f} MiB")
+        for k in chi.fit_times_:
+            v = float(np.median([f[k] for f in fits]))
             print(f"  {k:16s} {v:6.2f} s  converged={chi.converged_.get(k, '-')}")
         print(f"  warnings: {len(caught)}", *[str(w.message)[:160] for w in caught])
         pi_src = src  # random-policy source samples (the transfer set of TrLSPI would come from pi*_s)
