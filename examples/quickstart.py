@@ -5,8 +5,9 @@ Run: ``python examples/quickstart.py`` (writes ``mc_to_psu.npz`` in the working 
 """
 
 import gymnasium as gym
-import gym_transfer
-from gym_transfer import InterTaskMapping, TrLSPI, SarsaLambda, collect_transitions, evaluate
+
+import gym_transfer  # noqa: F401  (registers the environments)
+from gym_transfer import InterTaskMapping, SarsaLambda, TrLSPI, collect_transitions, evaluate
 
 source = gym.make("gym_transfer/MountainCar-v0")
 target = gym.make("PoleSwingUp-v0")
