@@ -11,9 +11,7 @@ offline-RL datasets (D4RL/Minari keep terminations and truncations apart too).
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
+from gym_transfer._io import read_npz, resolve_npz, write_npz
 from gym_transfer._validation import check_positive_int, check_random_state, param_error
 
 __all__ = ["Transitions", "collect_transitions", "Policy"]
@@ -242,19 +241,7 @@ class Transitions:
         The file is written to a temporary name and renamed, so a failed save never
         leaves a half-written file behind.
         """
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
-        meta = json.dumps({"format": _FORMAT, "version": _FORMAT_VERSION})
-        tmp = path.with_name(path.name + ".tmp")
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, __meta__=np.array(meta), **{k: getattr(self, k) for k in _ARRAYS})
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        return path
+        return write_npz(path, _FORMAT, _FORMAT_VERSION, {}, {k: getattr(self, k) for k in _ARRAYS})
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Transitions:
@@ -262,36 +249,20 @@ class Transitions:
 
         Raises
         ------
+        FileNotFoundError
+            If there is no such file.
         ValueError
             If the file is not a Transitions file, is truncated or corrupt, or has a
             newer format version.
         """
-        path = Path(path)
-        if not path.exists() and path.with_name(path.name + ".npz").exists():
-            path = path.with_name(path.name + ".npz")
-        if not path.exists():
-            raise FileNotFoundError(f"No Transitions file at {str(path)!r}.")
+        name = "gym_transfer Transitions"
+        p = resolve_npz(path, "Transitions")
+        _, arrays = read_npz(p, _FORMAT, _FORMAT_VERSION, _ARRAYS, name=name)
         try:
-            with np.load(path, allow_pickle=False) as data:
-                if "__meta__" not in data.files:
-                    raise ValueError("it has no gym_transfer metadata")
-                meta = json.loads(str(data["__meta__"]))
-                if not isinstance(meta, dict):
-                    raise ValueError("its metadata is not a JSON object")
-                if meta.get("format") != _FORMAT:
-                    raise ValueError(f"its format is {meta.get('format')!r}, not {_FORMAT!r}")
-                if int(meta.get("version", -1)) > _FORMAT_VERSION:
-                    raise ValueError(f"its format version {meta.get('version')} is newer than {_FORMAT_VERSION}")
-                missing = [k for k in _ARRAYS if k not in data.files]
-                if missing:
-                    raise ValueError(f"arrays {missing} are missing")
-                arrays = {k: data[k] for k in _ARRAYS}
             # Inconsistent arrays (wrong dtype, shape, NaN) mean a corrupt file too.
-            return cls(**arrays)
-        except (
-            OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError, json.JSONDecodeError, KeyError
-        ) as exc:
-            raise ValueError(f"{str(path)!r} is not a valid gym_transfer Transitions file: {exc}") from exc
+            return cls(**{k: arrays[k] for k in _ARRAYS})
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{str(p)!r} is not a valid {name} file: {exc}") from exc
 
     # ------------------------------------------------------------- converters
     def to_dict(self) -> dict[str, np.ndarray]:

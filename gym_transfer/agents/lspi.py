@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
+from gym_transfer._io import read_npz, write_npz
 from gym_transfer._validation import (
     check_in_range,
     check_positive_int,
@@ -34,7 +35,6 @@ from gym_transfer.agents._common import (
     obs_batch,
     single_threaded_blas,
 )
-from gym_transfer.agents._io import load_npz, save_npz
 from gym_transfer.agents.basis import Basis, basis_from_state, block_weights, default_basis
 from gym_transfer.agents.lstdq import BlockLSTDQ
 from gym_transfer.transitions import Transitions, collect_transitions
@@ -304,7 +304,7 @@ class LSPI:
         _, basis_arrays = self.basis.get_state()
         arrays = {"weights": self.weights_, "action_values": self._spec.action_values}
         arrays.update({f"basis__{k}": v for k, v in basis_arrays.items()})
-        return save_npz(path, _FORMAT, _VERSION, self._meta(), arrays)  # type: ignore[arg-type]
+        return write_npz(path, _FORMAT, _VERSION, self._meta(), arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], env: gym.Env | None = None) -> LSPI:
@@ -315,7 +315,7 @@ class LSPI:
         ValueError
             On a corrupt or foreign file, or an ``env`` that does not match it.
         """
-        meta, arrays = load_npz(path, _FORMAT, _VERSION)
+        meta, arrays = read_npz(path, _FORMAT, _VERSION)
         try:
             basis = basis_from_state(meta["basis"], {k[7:]: v for k, v in arrays.items() if k.startswith("basis__")})
             av = np.asarray(arrays["action_values"], dtype=np.float64)

@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
+from gym_transfer._io import read_npz, write_npz
 from gym_transfer._validation import (
     check_in_range,
     check_positive_int,
@@ -30,7 +31,6 @@ from gym_transfer._validation import (
     param_error,
 )
 from gym_transfer.agents._common import EnvSpec, check_fitted, env_spec, obs_batch
-from gym_transfer.agents._io import load_npz, save_npz
 from gym_transfer.agents.basis import env_bounds
 from gym_transfer.agents.tile_coding import TileCoder
 
@@ -261,13 +261,13 @@ class SarsaLambda:
             "tile_offsets": self.tiles.offsets_,
             "episode_lengths": np.asarray(self.episode_lengths_, dtype=np.int64),
         }
-        return save_npz(path, _FORMAT, _VERSION, meta, arrays)  # type: ignore[arg-type]
+        return write_npz(path, _FORMAT, _VERSION, meta, arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], env: gym.Env) -> SarsaLambda:
         """Load a saved agent for ``env`` (which must match its observation width and
         number of actions). Raises ValueError on a corrupt or foreign file."""
-        meta, arrays = load_npz(path, _FORMAT, _VERSION)
+        meta, arrays = read_npz(path, _FORMAT, _VERSION)
         spec = env_spec(env, cls.__name__)
         saved_w = np.asarray(arrays.get("weights", np.zeros((0, 0))))
         saved_d = np.asarray(arrays.get("tile_low", np.zeros(0))).size

@@ -4,7 +4,7 @@ sparse projection (Alg. 3), similarity pairing and a sparse pseudo-input GP (Alg
 One responsibility per module: ``_scaling`` (standardisation), ``sparse_coding``
 (Eqs. 6–7 and the penalty convention), ``projection`` (Eq. 8), ``similarity`` (pairing),
 ``spgp`` (FITC in torch), ``inter_task`` (the estimator), ``diagnostics`` (spread,
-diversity, action balance, coverage of a transfer), ``_io`` (safe files).
+diversity, action balance, coverage of a transfer).
 """
 
 from __future__ import annotations

@@ -32,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 
+from gym_transfer._io import read_npz, write_npz
 from gym_transfer._validation import (
     check_finite_array,
     check_in_range,
@@ -39,7 +40,6 @@ from gym_transfer._validation import (
     check_random_state,
     param_error,
 )
-from gym_transfer.mapping._io import read_npz, write_npz
 from gym_transfer.mapping._scaling import Standardizer
 from gym_transfer.mapping.projection import sparse_project
 from gym_transfer.mapping.similarity import assign_nearest, pair_by_similarity
@@ -640,7 +640,7 @@ class InterTaskMapping:
         for k in ("source_mean_", "source_scale_", "target_mean_", "target_scale_", "unify_atoms_",
                   "unify_codes_", "atoms_", "source_codes_", "target_codes_", "pairs_"):
             arrays[k] = getattr(self, k)
-        return write_npz(path, _FORMAT, _VERSION, meta, arrays)
+        return write_npz(path, _FORMAT, _VERSION, meta, arrays, compressed=True)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], device: str | None = None) -> InterTaskMapping:
