@@ -111,7 +111,7 @@ def plot_results(rows: Rows, path: str | os.PathLike[str], *, title: str | None 
     import matplotlib.pyplot as plt
 
     summ = summarise(rows)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
     for ax, metric, label in (
         (axes[0], "control_steps", "control steps (mean over seeds)"),
         (axes[1], "lspi_iterations", "LSPI iterations"),
@@ -132,9 +132,11 @@ def plot_results(rows: Rows, path: str | os.PathLike[str], *, title: str | None 
     for kind, marker in (("transfer", "*"), ("random", "x")):
         xs, ys = zip(*_PAPER_CURVE[kind], strict=True)
         axes[0].plot(xs, ys, linestyle="none", marker=marker, ms=10, color="k", label=f"paper: {kind}")
-    axes[0].legend(fontsize=8)
+    # one legend for both panels, below them, so it never hides a curve
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), fontsize=8, frameon=False)
     fig.suptitle(title or "Pole Swing-Up: LSPI on random vs transferred samples (95% bootstrap bands over seeds)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06 + 0.04 * ((len(labels) - 1) // 5), 1, 1))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
