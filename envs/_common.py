@@ -9,6 +9,7 @@ and on NumPy arrays (the vectorised ``dynamics``). See :data:`SCALAR_OPS` and
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -23,6 +24,8 @@ __all__ = [
     "check_reset_state",
     "check_action",
     "import_pygame",
+    "render_frame",
+    "close_render",
 ]
 
 
@@ -113,3 +116,54 @@ def import_pygame() -> Any:
             'Rendering needs pygame-ce, which is not installed: pip install "gym-transfer[render]"'
         ) from exc
     return pygame
+
+
+def render_frame(env: Any, draw: Callable[[Any, Any, Any], None], env_id: str) -> np.ndarray | None:
+    """The pygame frame shared by the envs: set-up, a white canvas, ``draw``, presentation.
+
+    ``env`` needs ``render_mode``, ``screen``, ``clock``, ``screen_width``,
+    ``screen_height`` and ``metadata["render_fps"]``. ``draw(surf, pygame, gfxdraw)``
+    paints the scene on ``surf`` with y pointing up (the canvas is flipped afterwards).
+    Returns the RGB array of shape (screen_height, screen_width, 3) for ``"rgb_array"``,
+    None for ``"human"`` and for no render mode (with Gymnasium's usual warning).
+    """
+    if env.render_mode is None:
+        import gymnasium as gym
+
+        gym.logger.warn(
+            "You are calling render method without specifying any render mode, "
+            f'e.g. gym.make("{env_id}", render_mode="rgb_array").'
+        )
+        return None
+    pygame = import_pygame()
+    from pygame import gfxdraw
+
+    if env.screen is None:
+        pygame.display.init()
+        if env.render_mode == "human":
+            env.screen = pygame.display.set_mode((env.screen_width, env.screen_height))
+        else:
+            env.screen = pygame.Surface((env.screen_width, env.screen_height))
+    if env.clock is None:
+        env.clock = pygame.time.Clock()
+    surf = pygame.Surface((env.screen_width, env.screen_height))
+    surf.fill((255, 255, 255))
+    draw(surf, pygame, gfxdraw)
+    surf = pygame.transform.flip(surf, False, True)
+    env.screen.blit(surf, (0, 0))
+    if env.render_mode == "human":
+        pygame.event.pump()
+        env.clock.tick(env.metadata["render_fps"])
+        pygame.display.flip()
+        return None
+    return np.transpose(np.array(pygame.surfarray.pixels3d(env.screen)), axes=(1, 0, 2))
+
+
+def close_render(env: Any) -> None:
+    """Close the pygame window of ``env`` if one was opened."""
+    if env.screen is not None:
+        pygame = import_pygame()
+        pygame.display.quit()
+        pygame.quit()
+        env.screen = None
+        env.clock = None

@@ -21,7 +21,8 @@ from gym_transfer.envs._common import (
     check_action,
     check_batch,
     check_reset_state,
-    import_pygame,
+    close_render,
+    render_frame,
 )
 
 __all__ = ["MountainCarEnv", "mountain_car_dynamics"]
@@ -318,28 +319,11 @@ class MountainCarEnv(gym.Env[np.ndarray, np.int64]):
 
     def render(self) -> np.ndarray | None:
         """Draw the car: an RGB array of shape (400, 600, 3) for ``"rgb_array"``."""
-        if self.render_mode is None:
-            gym.logger.warn(
-                "You are calling render method without specifying any render mode, "
-                'e.g. gym.make("gym_transfer/MountainCar-v0", render_mode="rgb_array").'
-            )
-            return None
-        pygame = import_pygame()
-        from pygame import gfxdraw
+        return render_frame(self, self._draw, "gym_transfer/MountainCar-v0")
 
-        if self.screen is None:
-            pygame.display.init()
-            if self.render_mode == "human":
-                self.screen = pygame.display.set_mode((self.screen_width, self.screen_height))
-            else:
-                self.screen = pygame.Surface((self.screen_width, self.screen_height))
-        if self.clock is None:
-            self.clock = pygame.time.Clock()
-
+    def _draw(self, surf: Any, pygame: Any, gfxdraw: Any) -> None:
         scale = self.screen_width / (self.max_position - self.min_position)
         carwidth, carheight, clearance = 40, 20, 10  # pixels
-        surf = pygame.Surface((self.screen_width, self.screen_height))
-        surf.fill((255, 255, 255))
         pos = self._x
         xs = np.linspace(self.min_position, self.max_position, 100)
         ys = self._height(xs)
@@ -366,19 +350,5 @@ class MountainCarEnv(gym.Env[np.ndarray, np.int64]):
         gfxdraw.aapolygon(surf, flag, (204, 204, 0))
         gfxdraw.filled_polygon(surf, flag, (204, 204, 0))
 
-        surf = pygame.transform.flip(surf, False, True)
-        self.screen.blit(surf, (0, 0))
-        if self.render_mode == "human":
-            pygame.event.pump()
-            self.clock.tick(self.metadata["render_fps"])
-            pygame.display.flip()
-            return None
-        return np.transpose(np.array(pygame.surfarray.pixels3d(self.screen)), axes=(1, 0, 2))
-
     def close(self) -> None:
-        if self.screen is not None:
-            pygame = import_pygame()
-            pygame.display.quit()
-            pygame.quit()
-            self.screen = None
-            self.clock = None
+        close_render(self)

@@ -23,7 +23,8 @@ from gym_transfer.envs._common import (
     check_action,
     check_batch,
     check_reset_state,
-    import_pygame,
+    close_render,
+    render_frame,
 )
 
 __all__ = ["PoleSwingUpEnv", "pole_swing_up_dynamics"]
@@ -388,31 +389,14 @@ class PoleSwingUpEnv(gym.Env[np.ndarray, np.int64]):
     # ------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:
         """Draw the cart and pole: an RGB array of shape (400, 600, 3) for ``"rgb_array"``."""
-        if self.render_mode is None:
-            gym.logger.warn(
-                "You are calling render method without specifying any render mode, "
-                'e.g. gym.make("PoleSwingUp-v0", render_mode="rgb_array").'
-            )
-            return None
-        pygame = import_pygame()
-        from pygame import gfxdraw
+        return render_frame(self, self._draw, "PoleSwingUp-v0")
 
-        if self.screen is None:
-            pygame.display.init()
-            if self.render_mode == "human":
-                self.screen = pygame.display.set_mode((self.screen_width, self.screen_height))
-            else:
-                self.screen = pygame.Surface((self.screen_width, self.screen_height))
-        if self.clock is None:
-            self.clock = pygame.time.Clock()
-
+    def _draw(self, surf: Any, pygame: Any, gfxdraw: Any) -> None:
         world_width = self.x_threshold * 2 + 1.0  # m shown: the track plus a margin
         scale = self.screen_width / world_width
         polewidth, cartwidth, cartheight = 10.0, 50.0, 30.0  # pixels
         polelen = scale * (2 * self.length)
         x, _, theta, _ = self._s
-        surf = pygame.Surface((self.screen_width, self.screen_height))
-        surf.fill((255, 255, 255))
 
         carty = self.screen_height // 2  # top of the cart; room below for the hanging pole
         cartx = x * scale + self.screen_width / 2.0
@@ -436,19 +420,5 @@ class PoleSwingUpEnv(gym.Env[np.ndarray, np.int64]):
             bx = int(bound * scale + self.screen_width / 2.0)
             gfxdraw.vline(surf, bx, carty - 20, carty + 20, (200, 0, 0))
 
-        surf = pygame.transform.flip(surf, False, True)
-        self.screen.blit(surf, (0, 0))
-        if self.render_mode == "human":
-            pygame.event.pump()
-            self.clock.tick(self.metadata["render_fps"])
-            pygame.display.flip()
-            return None
-        return np.transpose(np.array(pygame.surfarray.pixels3d(self.screen)), axes=(1, 0, 2))
-
     def close(self) -> None:
-        if self.screen is not None:
-            pygame = import_pygame()
-            pygame.display.quit()
-            pygame.quit()
-            self.screen = None
-            self.clock = None
+        close_render(self)
