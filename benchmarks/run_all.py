@@ -20,8 +20,10 @@ HERE = Path(__file__).resolve().parent
 FAST = [
     ["bench_envs.py"],
     ["bench_lspi.py"],
+    ["bench_basis.py"],
     ["bench_mapping.py"],
     ["bench_variants.py", "--repeats", "3"],
+    ["diagnose_transfer.py"],
     ["bench_sweep.py", "--grid", "4000,12000,20000", "--repeats", "3"],
 ]
 FULL = [

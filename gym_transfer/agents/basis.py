@@ -442,9 +442,10 @@ def default_basis(env: gym.Env) -> Basis:
     Parr's layout. For PoleSwingUp that is 3⁴ + 1 = 82 features per action.
 
     Chosen by measurement on PoleSwingUp-v0 (uniform-state random samples, γ = 0.95,
-    4 seeds, median control steps of 10 greedy episodes, ``docs/agents.md``): the RBF 3⁴
-    grid balanced a median of 1,625 / 2,193 steps at 2,000 / 20,000 samples, against
-    433 / 836 for a degree-2 polynomial, 168 / 1,063 for degree 3 and 31 (2,000) for an
+    4 seeds, median control steps of 10 greedy episodes; ``benchmarks/bench_basis.py``,
+    ``docs/agents.md``): the RBF 3⁴ grid balanced a median of 1,586 / 1,742 steps at
+    2,000 / 20,000 samples, against 338 / 786 for a degree-2 polynomial, 168 / 990 for
+    degree 3 and 31 (2,000, a first scratch measurement) for an
     RBF 4⁴ grid (too many features for the samples). Without finite bounds it falls back
     to a degree-2 polynomial.
     """
