@@ -1,8 +1,9 @@
 """Reproduction of the paper's experiment (Section 6, Fig. 5) and its three conclusions.
 
 - :mod:`.config` — :class:`SweepConfig`, what a sweep runs (the paper's defaults).
-- :mod:`.methods` — the method registry: two random baselines, two TrLSPI modes, and
-  whatever variants register under new names.
+- :mod:`.methods` — the method registry: two random baselines, two TrLSPI modes, the
+  variants of :mod:`.variants` (registered by the registry itself on first use) and
+  whatever you register under new names.
 - :mod:`.pipeline` — per-seed shared artefacts (π*_s by SARSA(λ), χ, the source pool),
   built once and cached in the sweep directory.
 - :mod:`.runs` — one (method, n, seed) run -> one CSV row.
@@ -77,5 +78,3 @@ __all__ = [
     "write_report",
     "training_diagnostics",
 ]
-
-from gym_transfer.experiments import variants as variants  # noqa: E402  (registers the variants beyond the paper)

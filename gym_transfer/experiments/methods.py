@@ -1,10 +1,15 @@
 """The method registry: what a sweep can run at each (n, seed).
 
 A method turns a :class:`RunContext` (the config, n, the run's seed, the seed's shared
-artefacts) into a :class:`Trained` (a policy and the samples it learned from). The four
-methods of the paper's comparison are registered here; variants (docs/variants.md) register under
-new names with :func:`register_method` and then appear in the CSV, plot, table and
-verdicts like the others::
+artefacts) into a :class:`Trained` (a policy and the samples it learned from).
+
+The built-in methods are declared in one place, :func:`_builtin_methods`: the four of the
+paper's comparison, then the variants beyond the paper (:data:`.variants.VARIANTS`). The
+registry registers them itself on its first use (:func:`register_method`,
+:func:`get_method`, :func:`available_methods`), so importing ``gym_transfer.experiments``
+imports no method module for its side effect. Your own methods register under new names
+with :func:`register_method` and then appear in the CSV, plot, table and verdicts like the
+others::
 
     from gym_transfer.experiments import register_method, trlspi_method
     register_method("trlspi-nearest-k5", trlspi_method("nearest", k_nearest=5),
@@ -17,6 +22,7 @@ the row's ``params`` column; the run's ``kind`` decides its role in the verdicts
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -127,6 +133,63 @@ class MethodSpec:
 
 
 _REGISTRY: dict[str, MethodSpec] = {}
+_BUILTINS_REGISTERED = False
+_BUILTINS_LOCK = threading.RLock()
+
+
+def _builtin_methods() -> list[tuple[str, _Builder, Kind, str]]:
+    """``(name, builder, kind, description)`` of every built-in method, in registry order.
+
+    A new built-in method is one more entry here (or in a module whose table is read
+    here, as :data:`.variants.VARIANTS`); its order is its place in ``--methods all``,
+    the plot and the tables.
+    """
+    from gym_transfer.experiments.variants import VARIANTS  # the variants beyond the paper
+
+    paper: list[tuple[str, _Builder, Kind, str]] = [
+        ("random-uniform", random_method("uniform"), "baseline",
+         "LSPI on n one-step samples from uniformly drawn states, random actions"),
+        ("random-episodes", random_method("episodes"), "baseline",
+         "LSPI on n samples of random-policy episodes from the start distribution"),
+        ("trlspi-nearest", trlspi_method("nearest"), "transfer",
+         "TrLSPI: χ-mapped π*_s samples replaced by the nearest real target samples"),
+        ("trlspi-simulate", trlspi_method("simulate"), "transfer",
+         "TrLSPI: χ-mapped state and action, successor from the target env as a generative model"),
+    ]
+    return paper + [(name, build, "transfer", desc) for name, (build, desc) in VARIANTS.items()]
+
+
+def _ensure_builtins() -> None:
+    """Register the built-in methods once, before the registry's first use."""
+    global _BUILTINS_REGISTERED
+    if _BUILTINS_REGISTERED:
+        return
+    with _BUILTINS_LOCK:  # the threading backend may look methods up from several threads
+        if _BUILTINS_REGISTERED:
+            return
+        for name, build, kind, desc in _builtin_methods():
+            _REGISTRY[name] = _make_spec(name, build, kind=kind, description=desc)
+        _BUILTINS_REGISTERED = True
+
+
+def _make_spec(
+    name: str,
+    build: Callable[[RunContext], Trained] | _Builder,
+    *,
+    kind: Kind,
+    description: str,
+    needs_artefacts: bool | None = None,
+    params: Mapping[str, Any] | None = None,
+) -> MethodSpec:
+    if not isinstance(name, str) or not name or "," in name or name != name.strip():
+        raise param_error("name", "register_method", "a non-empty string without commas", name)
+    if kind not in ("baseline", "transfer"):
+        raise param_error("kind", "register_method", "one of 'baseline', 'transfer'", kind)
+    if needs_artefacts is None:
+        needs_artefacts = getattr(build, "needs_artefacts", kind == "transfer")
+    if params is None:
+        params = dict(getattr(build, "params", {}))
+    return MethodSpec(name, build, kind, bool(needs_artefacts), description, dict(params))
 
 
 def register_method(
@@ -156,23 +219,18 @@ def register_method(
     overwrite : bool
         Replace an existing method of the same name.
     """
-    if not isinstance(name, str) or not name or "," in name or name != name.strip():
-        raise param_error("name", "register_method", "a non-empty string without commas", name)
-    if kind not in ("baseline", "transfer"):
-        raise param_error("kind", "register_method", "one of 'baseline', 'transfer'", kind)
+    spec = _make_spec(name, build, kind=kind, description=description,
+                      needs_artefacts=needs_artefacts, params=params)
+    _ensure_builtins()
     if name in _REGISTRY and not overwrite:
         raise ValueError(f"A method named {name!r} is already registered; pass overwrite=True.")
-    if needs_artefacts is None:
-        needs_artefacts = getattr(build, "needs_artefacts", kind == "transfer")
-    if params is None:
-        params = dict(getattr(build, "params", {}))
-    spec = MethodSpec(name, build, kind, bool(needs_artefacts), description, dict(params))
     _REGISTRY[name] = spec
     return spec
 
 
 def get_method(name: str) -> MethodSpec:
     """The registered spec of ``name``; ``ValueError`` naming the known methods otherwise."""
+    _ensure_builtins()
     try:
         return _REGISTRY[name]
     except KeyError:
@@ -182,7 +240,8 @@ def get_method(name: str) -> MethodSpec:
 
 
 def available_methods() -> list[str]:
-    """Names of the registered methods, in registration order."""
+    """Names of the registered methods: the built-in ones, then the others in registration order."""
+    _ensure_builtins()
     return list(_REGISTRY)
 
 
@@ -250,20 +309,3 @@ def trlspi_method(mode: Literal["nearest", "simulate"] = "nearest", **trlspi_kwa
     """
     return _Builder(_trlspi_build, {"mode": mode, **trlspi_kwargs}, needs_artefacts=True)
 
-
-register_method(
-    "random-uniform", random_method("uniform"), kind="baseline",
-    description="LSPI on n one-step samples from uniformly drawn states, random actions",
-)
-register_method(
-    "random-episodes", random_method("episodes"), kind="baseline",
-    description="LSPI on n samples of random-policy episodes from the start distribution",
-)
-register_method(
-    "trlspi-nearest", trlspi_method("nearest"), kind="transfer",
-    description="TrLSPI: χ-mapped π*_s samples replaced by the nearest real target samples",
-)
-register_method(
-    "trlspi-simulate", trlspi_method("simulate"), kind="transfer",
-    description="TrLSPI: χ-mapped state and action, successor from the target env as a generative model",
-)

@@ -1,4 +1,5 @@
-"""Transfer variants beyond the paper, registered in the method registry.
+"""Transfer variants beyond the paper: the table :data:`VARIANTS` that the method registry
+reads for its built-in methods (``methods._builtin_methods``, on the registry's first use).
 
 Each variant is TrLSPI with one or more of the options of ``InterTaskMapping`` /
 ``TrLSPI`` that the paper does not have (``docs/variants.md``). They were chosen on the
@@ -30,7 +31,6 @@ from gym_transfer.experiments.methods import (
     RunContext,
     Trained,
     _Builder,
-    register_method,
     trlspi_method,
 )
 
@@ -119,7 +119,8 @@ def variant_method(mode: str = "nearest", mapping_changes: Mapping[str, Any] | N
     return _Builder(_variant_build, params, needs_artefacts=True)
 
 
-#: name -> (builder, description); registered on import (the lead's sweep includes them).
+#: name -> (builder, description); the registry's built-in methods after the paper's four
+#: (``methods._builtin_methods``), so ``--methods all`` includes them.
 #: Chosen on tuning seeds 1000-1009 (docs/variants.md): none beat random-uniform there.
 VARIANTS: dict[str, tuple[_Builder, str]] = {
     "trlspi-simulate-allactions": (
@@ -142,6 +143,3 @@ VARIANTS: dict[str, tuple[_Builder, str]] = {
         "(mean + std·N(0,1), posterior_scale 1) instead of its mean, clipped into the sampling bounds",
     ),
 }
-
-for _name, (_builder, _desc) in VARIANTS.items():
-    register_method(_name, _builder, kind="transfer", description=_desc, overwrite=True)
