@@ -40,7 +40,6 @@ Example
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, Literal
 
 import numpy as np
@@ -326,10 +325,9 @@ def _check_transitions(model: Any, t: Transitions, owner: str) -> None:
         # the env says what each action is: a different value table is another task
         check_action_values(t, declared, "transitions", owner, "the model's env")
     elif not np.array_equal(t.action_values, np.arange(t.n_actions)):
-        warnings.warn(
+        warn(
             f"{owner}: the model's env declares no action_values (its actions are 0..{t.n_actions - 1}); "
             f"the transitions' are {t.action_values.tolist()}. Check that action i means the same in both.",
-            UserWarning, stacklevel=3,
         )
     # Compare in the space's dtype, as Box.contains does (float64 -> float32 rounding).
     low, high = obs_space.low, obs_space.high
@@ -433,6 +431,10 @@ def prefill_replay_buffer(
     ``buffer_size - len(transitions)`` of its own; use :class:`TransferReplayBuffer`
     to keep them for the whole run.
     """
+    return _prefill_replay_buffer(model, transitions, remainder)
+
+
+def _prefill_replay_buffer(model: Any, transitions: Transitions, remainder: Remainder) -> int:
     owner = "prefill_replay_buffer"
     if not isinstance(transitions, Transitions):
         raise param_error("transitions", owner, "a gym_transfer.Transitions", type(transitions).__name__, TypeError)
@@ -456,10 +458,9 @@ def prefill_replay_buffer(
                     f"transfer_size={buffer.transfer_size} samples ({buffer.n_transferred} stored); "
                     f"got {n} transitions. Pass remainder='drop' to write the first {room}."
                 )
-            warnings.warn(
+            warn(
                 f"{owner}: dropped the last {n - room} of {n} transitions: the transfer store had room "
                 f"for {room} (it held {buffer.n_transferred} of transfer_size={buffer.transfer_size}).",
-                UserWarning, stacklevel=2,
             )
             transitions, n = transitions[:room], room
             timeouts, dones = timeouts[:room], dones[:room]
@@ -510,8 +511,7 @@ def prefill_replay_buffer(
         why = f"not a multiple of n_envs={n_envs}" if n_written + rest == n else (
             f"the replay buffer had room for {free_rows * n_envs}: it held {held_rows * n_envs} of {capacity}"
         )
-        warnings.warn(f"{owner}: dropped the last {n - n_written} of {n} transitions ({why}).",
-                      UserWarning, stacklevel=2)
+        warn(f"{owner}: dropped the last {n - n_written} of {n} transitions ({why}).")
 
     for k in range(n_rows):
         sl = slice(k * n_envs, (k + 1) * n_envs)

@@ -150,6 +150,9 @@ class SarsaLambda:
         -------
         self
         """
+        return self._learn(total_episodes, total_timesteps)
+
+    def _learn(self, total_episodes: int | None, total_timesteps: int | None) -> SarsaLambda:
         owner = f"{type(self).__name__}.learn"
         if total_episodes is None and total_timesteps is None:
             raise param_error("total_episodes", owner, "given (or total_timesteps)", None)

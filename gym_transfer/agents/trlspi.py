@@ -280,6 +280,9 @@ class TrLSPI:
         -------
         self
         """
+        return self._learn()
+
+    def _learn(self) -> TrLSPI:
         source = self._check_mapping()
         rng = self._rng
         n_mix = int(round(self.mix_fraction * self.n_transfer))

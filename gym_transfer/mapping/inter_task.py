@@ -257,6 +257,9 @@ class InterTaskMapping(BaseEstimator):
         -------
         self
         """
+        return self._fit(source, target)
+
+    def _fit(self, source: Transitions, target: Transitions) -> InterTaskMapping:
         owner = "InterTaskMapping.fit"
         self._validate_params()
         source = _check_transitions(source, "source", owner)
@@ -421,6 +424,9 @@ class InterTaskMapping(BaseEstimator):
         row on the same source samples share one SPGP pass. The arrays returned are
         copies.
         """
+        return self._predict(source_triplets, return_std)
+
+    def _predict(self, source_triplets: np.ndarray, return_std: bool) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         self._check_fitted("predict")
         X = self._check_triplets(source_triplets, "source_triplets", "InterTaskMapping.predict", self.n_features_in_)
         key = (X.shape, hashlib.blake2b(np.ascontiguousarray(X).tobytes(), digest_size=16).digest())
@@ -524,6 +530,30 @@ class InterTaskMapping(BaseEstimator):
             (their successors are not followed), as
             ``collect_transitions(states="uniform")`` does.
         """
+        return self._transfer(
+            source_transitions, target_pool, mode, env, random_state, options=options, actions=actions,
+            balance_actions=balance_actions, replace=replace, k_nearest=k_nearest, std_quantile=std_quantile,
+            max_std=max_std, posterior=posterior, posterior_scale=posterior_scale,
+        )
+
+    def _transfer(
+        self,
+        source_transitions: Transitions,
+        target_pool: Transitions | None,
+        mode: Literal["nearest", "simulate"],
+        env: gym.Env | None,
+        random_state: int | np.random.Generator | None,
+        *,
+        options: TransferOptions | None,
+        actions: Literal["decoded", "all"],
+        balance_actions: bool,
+        replace: bool,
+        k_nearest: int,
+        std_quantile: float | None,
+        max_std: float | None,
+        posterior: Literal["mean", "sample"],
+        posterior_scale: float,
+    ) -> Transitions:
         owner = "InterTaskMapping.transfer"
         self._check_fitted("transfer")
         src = _check_transitions(source_transitions, "source_transitions", owner, min_len=1)

@@ -22,7 +22,6 @@ batched, at about ``n_outputs`` times the cost.
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, Literal
 
 import numpy as np
@@ -37,6 +36,7 @@ from gym_transfer._validation import (
     check_random_state,
     param_error,
 )
+from gym_transfer._warnings import warn
 from gym_transfer.exceptions import ConvergenceWarning, NotFittedError
 
 __all__ = ["SparseGP", "fitc_nlml", "rbf_kernel"]
@@ -234,6 +234,9 @@ class SparseGP(BaseEstimator):
         -------
         self
         """
+        return self._fit(X, Y)
+
+    def _fit(self, X: np.ndarray, Y: np.ndarray) -> SparseGP:
         owner = "SparseGP"
         M = check_positive_int(self.n_pseudo_inputs, "n_pseudo_inputs", owner)
         max_iter = check_positive_int(self.max_iter, "max_iter", owner, minimum=0)
@@ -309,11 +312,10 @@ class SparseGP(BaseEstimator):
             self.converged_ = self.n_iter_ < max_iter and n_evals < int(max_iter * 1.5) + 1
         bar.close()
         if not self.converged_:
-            warnings.warn(
+            warn(
                 f"SparseGP stopped after max_iter={max_iter} L-BFGS iterations before the FITC "
                 f"likelihood converged (tol={self.tol:g}); increase max_iter for a tighter fit.",
                 ConvergenceWarning,
-                stacklevel=2,
             )
         self._params = {k: v.detach() for k, v in params.items()}
         self._finalise()
@@ -362,6 +364,9 @@ class SparseGP(BaseEstimator):
             Includes the noise variance (the predictive distribution of y, as Snelson's
             ``spgp_pred``).
         """
+        return self._predict(X, return_std)
+
+    def _predict(self, X: np.ndarray, return_std: bool) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         if not hasattr(self, "_cache"):
             raise NotFittedError("This SparseGP instance is not fitted yet. Call 'fit' first.")
         X = check_finite_array(X, "X", "SparseGP.predict", ndim=2)
