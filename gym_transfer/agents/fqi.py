@@ -198,10 +198,14 @@ class FQI:
     @staticmethod
     def _predict_model(model: Any, x: np.ndarray) -> np.ndarray:
         # Sum the trees in their fixed order (sklearn's forest predict accumulates under a
-        # lock in thread order, which can change the last bits with n_jobs > 1).
+        # lock in thread order, which can change the last bits with n_jobs > 1). Each tree's
+        # low-level ``tree_.predict`` is what ``DecisionTreeRegressor.predict`` returns
+        # (``[:, 0]``), without its per-call validation: that overhead (fitted and tag
+        # checks, ~0.1 ms a tree) was most of the cost of one-observation predictions,
+        # i.e. of evaluating an FQI policy step by step. ``x`` is float32 C-contiguous.
         total = np.zeros(x.shape[0])
         for tree in model.estimators_:
-            total += tree.predict(x, check_input=False)
+            total += tree.tree_.predict(x)[:, 0]
         return total / len(model.estimators_)
 
     def _q_all(self, model: Any, obs: np.ndarray) -> np.ndarray:
