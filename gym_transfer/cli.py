@@ -469,12 +469,18 @@ def _add_benchmark_parser(sub: Any) -> None:
                        help="comma-separated pair ids")
     bench.add_argument("--regime", type=_str_list, default=("episodic",),
                        help="comma-separated access regimes: generative, episodic")
-    bench.add_argument("--learners", type=_str_list, default=("lspi",), help="comma-separated: lspi, fqi")
+    bench.add_argument("--learners", type=_str_list, default=("lspi",),
+                       help="comma-separated: lspi, fqi, dqn (SB3 DQN: episodic regime, n = env steps)")
     bench.add_argument("--mappings", type=_str_list, default=("paper", "reference"),
                        help="χ of the transfer arms: paper (InterTaskMapping), reference (hand-coded)")
     bench.add_argument("--grid", type=_grid, default=tuple(range(500, 5001, 500)),
                        help="raw sample counts: start:stop:step or a comma list")
     bench.add_argument("--fqi-grid", type=_grid, default=None, help="sub-grid of the FQI family (default --grid)")
+    bench.add_argument("--dqn-grid", type=_grid, default=None, help="env-step budgets of the DQN arms (default --grid)")
+    bench.add_argument("--dqn-prefill", type=_positive_int, default=5000,
+                       help="transferred samples the DQN prefill arm writes into the replay buffer")
+    bench.add_argument("--dqn-kwargs", type=_json_dict, default={},
+                       help="JSON of SB3 DQN arguments over the benchmark's (rl-zoo CartPole-v1, [64, 64] network)")
     bench.add_argument("--seeds", type=_positive_int, default=20, help="number of seeds")
     bench.add_argument("--first-seed", type=_nonneg_int, default=0, help="first seed index")
     bench.add_argument("--eval-episodes", type=_positive_int, default=10, help="evaluation episodes per policy")
@@ -496,7 +502,8 @@ def _cmd_benchmark(args: argparse.Namespace, parser: argparse.ArgumentParser) ->
     try:  # every bad pair / regime / learner is reported before any run starts
         config = BenchmarkConfig(
             pairs=args.pairs, regimes=args.regime, learners=args.learners, mappings=args.mappings,
-            grid=args.grid, fqi_grid=args.fqi_grid,
+            grid=args.grid, fqi_grid=args.fqi_grid, dqn_grid=args.dqn_grid, dqn_prefill=args.dqn_prefill,
+            dqn_kwargs=args.dqn_kwargs,
             seeds=tuple(range(args.first_seed, args.first_seed + args.seeds)),
             n_eval_episodes=args.eval_episodes, n_source=args.source_samples, n_target=args.target_samples,
             base_seed=args.base_seed,

@@ -21,6 +21,18 @@ episodes in the episodic one) or ``reference`` (the pair's hand-coded mapping, w
 no target samples to fit but gets the same pool for "nearest"). ``guided`` maps the
 target state to the source, takes π*_s's action and maps it back: it needs an
 *invertible* mapping, which ``reference`` is and ``paper`` is not.
+
+The ``dqn`` learner (SB3's DQN, :mod:`gym_transfer.benchmark.dqn`) is online: n is its
+budget of environment steps, and it runs the episodic regime only, with its own arms:
+
+=============  ====================  =========  ==============================================
+regime         arm                   kind       target samples it is charged
+=============  ====================  =========  ==============================================
+episodic       ``online``            baseline   n (DQN's own ε-greedy steps, empty buffer)
+episodic       ``prefill:<χ>``       transfer   n + χ's target samples (the buffer starts
+                                                with ``dqn_prefill`` "nearest" χ-mapped π*_s
+                                                samples picked from χ's pool)
+=============  ====================  =========  ==============================================
 """
 
 from __future__ import annotations
@@ -36,7 +48,10 @@ import gymnasium as gym
 from gym_transfer._validation import check_in_range, check_positive_int, param_error
 from gym_transfer.benchmark.pairs import REGIMES, get_pair, regimes_of
 
-__all__ = ["BenchmarkConfig", "BASELINE_ARMS", "TRANSFER_ARMS", "LEARNERS", "MAPPINGS", "RunSpec"]
+__all__ = [
+    "BenchmarkConfig", "BASELINE_ARMS", "TRANSFER_ARMS", "LEARNERS", "MAPPINGS", "RunSpec", "baseline_arms",
+    "transfer_arms",
+]
 
 _OWNER = "BenchmarkConfig"
 #: Baseline arms per regime (the fair baselines transfer must beat).
@@ -50,7 +65,24 @@ TRANSFER_ARMS: dict[str, tuple[str, ...]] = {
     "episodic": ("nearest", "guided"),
 }
 #: Learner families: the batch learner and its transfer version.
-LEARNERS: dict[str, tuple[str, str]] = {"lspi": ("LSPI", "TrLSPI"), "fqi": ("FQI", "TrFQI")}
+LEARNERS: dict[str, tuple[str, str]] = {
+    "lspi": ("LSPI", "TrLSPI"), "fqi": ("FQI", "TrFQI"), "dqn": ("DQN", "DQN-prefill"),
+}
+#: The online learner's own arms (it collects its samples itself; episodic only).
+_ONLINE_BASELINE_ARMS: dict[str, tuple[str, ...]] = {"generative": (), "episodic": ("online",)}
+_ONLINE_TRANSFER_ARMS: dict[str, tuple[str, ...]] = {"generative": (), "episodic": ("prefill",)}
+
+
+def baseline_arms(regime: str, learner: str | None = None) -> tuple[str, ...]:
+    """The fair baselines of ``learner`` in ``regime`` (the batch learners share them)."""
+    return (_ONLINE_BASELINE_ARMS if learner == "dqn" else BASELINE_ARMS)[regime]
+
+
+def transfer_arms(regime: str, learner: str | None = None) -> tuple[str, ...]:
+    """The transfer arms of ``learner`` in ``regime`` (before the mapping is attached)."""
+    return (_ONLINE_TRANSFER_ARMS if learner == "dqn" else TRANSFER_ARMS)[regime]
+
+
 #: Mapping kinds; whether each is invertible (the "guided" arm needs one).
 MAPPINGS: dict[str, bool] = {"paper": False, "reference": True}
 
@@ -85,13 +117,15 @@ class BenchmarkConfig:
     pairs : tuple of str
         Pair ids (:data:`gym_transfer.benchmark.pairs.PAIRS`).
     regimes : tuple of {"generative", "episodic"}
-    learners : tuple of {"lspi", "fqi"}
+    learners : tuple of {"lspi", "fqi", "dqn"}
     mappings : tuple of {"paper", "reference"}
         The χ of the transfer arms; "reference" is skipped on pairs that have none.
     grid : tuple of int
         Raw sample counts n of the LSPI family.
     fqi_grid : tuple of int, optional
         Sub-grid of the FQI family (default ``grid``).
+    dqn_grid : tuple of int, optional
+        Environment-step budgets of the DQN arms (default ``grid``).
     seeds : tuple of int
     n_eval_episodes : int
         Evaluation episodes per learned policy (from the same start states for every arm
@@ -103,6 +137,11 @@ class BenchmarkConfig:
         Exploration of the ε-greedy baseline and of the χ-guided behaviour policy.
     fqi_kwargs : dict
         Options of :class:`~gym_transfer.agents.FQI` in the benchmark.
+    dqn_kwargs : dict
+        SB3 ``DQN`` arguments, over :data:`gym_transfer.benchmark.dqn.DQN_DEFAULTS`
+        (rl-baselines3-zoo's CartPole-v1 settings with SB3's default network); JSON.
+    dqn_prefill : int
+        Transferred samples the ``prefill`` arm writes into DQN's replay buffer.
     base_seed : int
 
     Raises
@@ -110,7 +149,8 @@ class BenchmarkConfig:
     ValueError
         Before any run: an unknown pair, regime, learner or mapping; a regime the pair's
         target cannot run (generative needs ``reset(options={"state"})``); a learner that
-        does not fit the target's action space (LSPI and FQI need ``Discrete`` actions).
+        does not fit the target's action space (LSPI, FQI and DQN need ``Discrete``
+        actions; DQN also a ``Box`` observation space), ``dqn`` without the episodic regime.
     """
 
     pairs: tuple[str, ...] = ("ip-to-cartpole", "cartpole-to-psu")
@@ -119,6 +159,7 @@ class BenchmarkConfig:
     mappings: tuple[str, ...] = ("paper", "reference")
     grid: tuple[int, ...] = tuple(range(500, 5001, 500))
     fqi_grid: tuple[int, ...] | None = None
+    dqn_grid: tuple[int, ...] | None = None
     seeds: tuple[int, ...] = tuple(range(20))
     n_eval_episodes: int = 10
     n_source: int = 5000
@@ -127,6 +168,8 @@ class BenchmarkConfig:
     fqi_kwargs: dict[str, Any] = field(
         default_factory=lambda: {"n_estimators": 20, "max_iter": 30, "tol": 0.0, "min_samples_leaf": 2}
     )
+    dqn_kwargs: dict[str, Any] = field(default_factory=dict)
+    dqn_prefill: int = 5000
     base_seed: int = 0
 
     def __post_init__(self) -> None:
@@ -138,8 +181,10 @@ class BenchmarkConfig:
         set_(self, "grid", tuple(sorted(_int_tuple(self.grid, "grid", 2))))
         if self.fqi_grid is not None:
             set_(self, "fqi_grid", tuple(sorted(_int_tuple(self.fqi_grid, "fqi_grid", 2))))
+        if self.dqn_grid is not None:
+            set_(self, "dqn_grid", tuple(sorted(_int_tuple(self.dqn_grid, "dqn_grid", 2))))
         set_(self, "seeds", _int_tuple(self.seeds, "seeds", 0))
-        for name in ("n_eval_episodes", "n_source", "n_target"):
+        for name in ("n_eval_episodes", "n_source", "n_target", "dqn_prefill"):
             check_positive_int(getattr(self, name), name, _OWNER)
         check_positive_int(self.base_seed, "base_seed", _OWNER, minimum=0)
         check_in_range(self.epsilon, "epsilon", _OWNER, 0.0, 1.0)
@@ -147,6 +192,9 @@ class BenchmarkConfig:
             raise param_error("fqi_kwargs", _OWNER, "a dict", self.fqi_kwargs, TypeError)
         json.dumps(dict(self.fqi_kwargs))
         set_(self, "fqi_kwargs", dict(self.fqi_kwargs))
+        if not isinstance(self.dqn_kwargs, Mapping):
+            raise param_error("dqn_kwargs", _OWNER, "a dict", self.dqn_kwargs, TypeError)
+        set_(self, "dqn_kwargs", dict(self.dqn_kwargs))
         for r in self.regimes:
             if r not in REGIMES:
                 raise param_error("regimes", _OWNER, f"a subset of {list(REGIMES)}", list(self.regimes))
@@ -156,6 +204,15 @@ class BenchmarkConfig:
         for m in self.mappings:
             if m not in MAPPINGS:
                 raise param_error("mappings", _OWNER, f"a subset of {list(MAPPINGS)}", list(self.mappings))
+        if "dqn" in self.learners:
+            from gym_transfer.benchmark.dqn import check_dqn_kwargs
+
+            check_dqn_kwargs(self.dqn_kwargs, _OWNER, self.dqn_prefill)  # JSON, DQN's arguments, room
+            if "episodic" not in self.regimes:
+                raise ValueError(
+                    f"The learner 'dqn' runs the episodic regime only (it collects its own samples by "
+                    f"reset()/step()); got regimes {list(self.regimes)}."
+                )
         for p in self.pairs:
             pair = get_pair(p)  # unknown pair / unregistered env: ValueError naming it
             supported = regimes_of(pair)
@@ -172,18 +229,42 @@ class BenchmarkConfig:
                     f"The learners {list(self.learners)} need a Discrete action space; the target of "
                     f"{p!r} ({pair.target_env_id}) has {env.action_space}."
                 )
+            if "dqn" in self.learners:
+                from gym_transfer.benchmark.dqn import check_dqn_target
+
+                check_dqn_target(env, p)
+            if "fqi" in self.learners:
+                self._check_fqi_kwargs(env)
             env.close()
+
+    def _check_fqi_kwargs(self, env: gym.Env) -> None:
+        """FQI's options are refused now (naming ``fqi_kwargs``), not in every run's error cell."""
+        from gym_transfer.agents import FQI
+
+        try:
+            FQI(env, **self.fqi_kwargs)
+        except TypeError as exc:
+            raise param_error("fqi_kwargs", _OWNER, "options of gym_transfer.agents.FQI", f"{self.fqi_kwargs} ({exc})",
+                              TypeError) from exc
+        except ValueError as exc:
+            raise param_error("fqi_kwargs", _OWNER, "valid options of gym_transfer.agents.FQI",
+                              f"{self.fqi_kwargs} ({exc})") from exc
 
     # ------------------------------------------------------------------ derived
     def grid_of(self, learner: str) -> tuple[int, ...]:
         """The sample counts of a learner family."""
-        return self.fqi_grid if (learner == "fqi" and self.fqi_grid is not None) else self.grid
+        if learner == "fqi" and self.fqi_grid is not None:
+            return self.fqi_grid
+        if learner == "dqn" and self.dqn_grid is not None:
+            return self.dqn_grid
+        return self.grid
 
-    def arms(self, pair_id: str, regime: str) -> tuple[str, ...]:
-        """Arm names of a pair in a regime: the baselines, then ``"<arm>:<mapping>"``."""
+    def arms(self, pair_id: str, regime: str, learner: str | None = None) -> tuple[str, ...]:
+        """Arm names of a pair in a regime (for ``learner``; default the batch learners'):
+        the baselines, then ``"<arm>:<mapping>"``. DQN has none in the generative regime."""
         pair = get_pair(pair_id)
-        out = list(BASELINE_ARMS[regime])
-        for arm in TRANSFER_ARMS[regime]:
+        out = list(baseline_arms(regime, learner))
+        for arm in transfer_arms(regime, learner):
             for m in self.mappings:
                 if m == "reference" and pair.reference is None:
                     continue
@@ -197,7 +278,7 @@ class BenchmarkConfig:
         runs = [
             (p, r, lr, a, n, s)
             for p in self.pairs for r in self.regimes for lr in self.learners
-            for a in self.arms(p, r) for n in self.grid_of(lr) for s in self.seeds
+            for a in self.arms(p, r, lr) for n in self.grid_of(lr) for s in self.seeds
         ]
         return sorted(runs, key=lambda k: (-k[4], k))
 
@@ -224,6 +305,6 @@ class BenchmarkConfig:
     def result_key(self) -> dict[str, Any]:
         """Fields that change what a single run computes (the rest only choose runs)."""
         d = self.to_dict()
-        for k in ("pairs", "regimes", "learners", "mappings", "grid", "fqi_grid", "seeds"):
+        for k in ("pairs", "regimes", "learners", "mappings", "grid", "fqi_grid", "dqn_grid", "seeds"):
             d.pop(k)
         return d

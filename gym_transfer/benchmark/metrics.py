@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from gym_transfer.benchmark.config import BASELINE_ARMS
+from gym_transfer.benchmark.config import baseline_arms
 from gym_transfer.benchmark.pairs import get_pair
 
 __all__ = [
@@ -101,7 +101,7 @@ def strongest_baseline(rows: Sequence[dict[str, Any]], pair: str, regime: str, l
     """The baseline arm of the regime with the highest mean (signed) score over its grid."""
     goal = get_pair(pair).goal_task
     best, best_val = None, -math.inf
-    for arm in BASELINE_ARMS[regime]:
+    for arm in baseline_arms(regime, learner):
         c = curves(rows, pair, regime, learner, arm)
         if c["score"].size == 0 or np.all(np.isnan(c["score"])):
             continue

@@ -30,9 +30,11 @@ ARM_NAMES = {
     "simulate": "χ-mapped π*_s, simulated",
     "nearest": "χ-mapped π*_s, nearest real",
     "guided": "χ-guided episodes",
+    "online": "plain DQN (empty buffer)",
+    "prefill": "χ-mapped π*_s prefilled into DQN's buffer",
 }
 _MAPPING_NAMES = {"paper": "paper's χ", "reference": "hand-coded χ"}
-_LEARNER_NAMES = {"lspi": "LSPI / TrLSPI", "fqi": "FQI / TrFQI"}
+_LEARNER_NAMES = {"lspi": "LSPI / TrLSPI", "fqi": "FQI / TrFQI", "dqn": "DQN (SB3)"}
 _STYLES = ["#444444", "#999999", "#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
 
 

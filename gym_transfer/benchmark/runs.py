@@ -35,18 +35,20 @@ from gym_transfer.transitions import Transitions, collect_transitions
 
 __all__ = ["COLUMN_DOCS", "KEY", "execute_run", "build_mapping", "source_policy", "mapping_path"]
 
+#: The settings χ depends on (its samples and its seed).
+_CHI_KEY = ("n_source", "n_target", "base_seed")
 # First spawn-key element of each stage's seed (0-2 are the reproduction sweep's).
 _POLICY, _POOL, _CHI_SRC, _CHI_TGT, _CHI_FIT, _RUN, _EVAL = 10, 11, 12, 13, 14, 15, 16
 
 COLUMN_DOCS: dict[str, tuple[type, str]] = {
     "pair": (str, "pair id (gym_transfer.benchmark.pairs)"),
     "regime": (str, "'generative' (target resettable to any state) or 'episodic' (reset()/step() only)"),
-    "learner": (str, "learner family: 'lspi' (LSPI / TrLSPI) or 'fqi' (FQI / TrFQI)"),
+    "learner": (str, "learner family: 'lspi' (LSPI / TrLSPI), 'fqi' (FQI / TrFQI) or 'dqn' (SB3 DQN, n env steps)"),
     "arm": (str, "how the training samples were obtained: a baseline, or '<transfer>:<mapping>'"),
     "n_samples": (int, "raw sample count n given to the learner"),
     "seed": (int, "seed index (pairs runs across arms)"),
     "kind": (str, "'baseline' or 'transfer'"),
-    "algorithm": (str, "the learner that ran: LSPI, TrLSPI, FQI or TrFQI"),
+    "algorithm": (str, "the learner that ran: LSPI, TrLSPI, FQI, TrFQI, DQN or DQN-prefill"),
     "charged_samples": (int, "target samples spent in all: n plus those that fit χ / form its pool"),
     "score": (float, "mean over evaluation episodes of control steps (or steps to the goal), capped"),
     "score_median": (float, "median of the same"),
@@ -168,7 +170,9 @@ def build_mapping(
     meta_path = path.with_suffix(".json")
     if path.exists() and meta_path.exists():
         meta = json.loads(meta_path.read_text())
-        if meta.get("key") == config.result_key():
+        key = meta.get("key")
+        # χ depends on these settings only (a learner's options leave it unchanged)
+        if isinstance(key, dict) and all(key.get(k) == config.result_key()[k] for k in _CHI_KEY):
             return InterTaskMapping.load(path), float(meta["fit_time_s"])
     src, tgt = _chi_samples(config, pair, regime, seed)
     chi = InterTaskMapping(random_state=derive_seed(config.base_seed, _CHI_FIT, _crc(pair_id, regime), seed), verbose=0)
@@ -229,6 +233,10 @@ def _train(config: BenchmarkConfig, out_dir: str, spec: RunSpec, row: dict[str, 
     from gym_transfer.agents import TrFQI, TrLSPI
 
     pair_id, regime, learner, arm, n, seed = spec
+    if learner == "dqn":  # online: its own module
+        from gym_transfer.benchmark.dqn import train_dqn
+
+        return train_dqn(config, out_dir, spec, row)
     pair = get_pair(pair_id)
     env = gym.make(pair.target_env_id)
     n_actions = int(env.action_space.n)  # type: ignore[attr-defined]

@@ -45,7 +45,7 @@ def test_unknown_pair_regime_learner_mapping() -> None:
     with pytest.raises(ValueError, match="'regimes' parameter of BenchmarkConfig"):
         BenchmarkConfig(regimes=("offline",))
     with pytest.raises(ValueError, match="'learners' parameter of BenchmarkConfig"):
-        BenchmarkConfig(learners=("dqn",))
+        BenchmarkConfig(learners=("ppo",))
     with pytest.raises(ValueError, match="'mappings' parameter of BenchmarkConfig"):
         BenchmarkConfig(mappings=("oracle",))
     with pytest.raises(ValueError, match="'grid' parameter of BenchmarkConfig"):
