@@ -5,7 +5,8 @@ improvement, ``π(s) = argmax_a ψ(s) · w_a``, until the weights stop changing.
 (§3.3, §6) uses it as the target-task learner, TrLSPI feeding it transferred samples.
 
 Data flow: ``Transitions`` → state features ψ(s), ψ(s′) once → per iteration: greedy
-next actions → :func:`~gym_transfer.agents.lstdq.lstdq_blocks` → new weights.
+next actions → (A, b) by :class:`~gym_transfer.agents.lstdq.BlockLSTDQ` →
+:func:`~gym_transfer.agents.lstdq.solve_rank_safe` → new weights.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from gym_transfer.agents._common import (
     obs_batch,
 )
 from gym_transfer.agents.basis import Basis, basis_from_state, block_weights, default_basis
-from gym_transfer.agents.lstdq import BlockLSTDQ
+from gym_transfer.agents.lstdq import BlockLSTDQ, solve_rank_safe
 from gym_transfer.env_protocol import sampling_bounds
 from gym_transfer.transitions import Transitions, collect_transitions
 
@@ -231,7 +232,7 @@ class LSPI:
         for _ in range(self.max_iter):  # bounded: at most max_iter evaluations
             n_iter += 1
             next_actions = np.argmax(psi_next @ block_weights(w, n_a), axis=1)
-            w_new = system.solve(next_actions, self.gamma)
+            w_new = solve_rank_safe(*system.matrices(next_actions, self.gamma))
             delta = float(np.linalg.norm(w_new - w))
             scale = max(1.0, float(np.linalg.norm(w)))
             w = w_new

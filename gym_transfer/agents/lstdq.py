@@ -9,14 +9,19 @@ Samples whose episode was *truncated* (time limit, or the one-step "uniform" sam
 scheme) are not absorbing: their successor still has a value, so their Φ′ row stays.
 Only ``terminated`` samples get a zero row.
 
-- :func:`lstdq` — the textbook dense form, for any features.
-- :func:`lstdq_blocks` — the same A and b for the per-action block features of
-  :func:`~gym_transfer.agents.basis.action_blocks`, computed block by block from the
-  state features ψ (n, k): about ``n_actions² / 2`` times fewer flops than the dense
-  form and no (n, k·n_actions) temporaries. LSPI uses this one.
-- :func:`solve_rank_safe` — LU solve, falling back to a minimum-norm least-squares
-  solution when A is singular or ill-conditioned (an action never seen in the samples
-  leaves a zero block in A).
+One home for each of LSTDQ's two steps:
+
+- **the system (A, b)** — :class:`BlockLSTDQ` for the per-action block features of
+  :func:`~gym_transfer.agents.basis.action_blocks`, computed block by block from the state
+  features ψ (n, k): about ``n_actions² / 2`` times fewer flops than the dense form and no
+  (n, k·n_actions) temporaries. LSPI uses it. :func:`lstdq_matrices` is the same system
+  written as the formula above, for any features Φ: the definition that
+  :class:`BlockLSTDQ` is tested against.
+- **the solve** — :func:`solve_rank_safe`: LU, falling back to a minimum-norm
+  least-squares solution when A is singular or ill-conditioned (an action never seen in
+  the samples leaves a zero block in A).
+
+``w = solve_rank_safe(*system.matrices(next_actions, gamma))`` is one LSTDQ evaluation.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-__all__ = ["lstdq", "lstdq_matrices", "lstdq_blocks", "lstdq_block_matrices", "BlockLSTDQ", "solve_rank_safe"]
+__all__ = ["BlockLSTDQ", "lstdq_matrices", "solve_rank_safe"]
 
 
 def solve_rank_safe(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -91,6 +96,14 @@ def lstdq_matrices(
     -------
     A : ndarray of shape (K, K)
     b : ndarray of shape (K,)
+
+    Examples
+    --------
+    One state, one action, reward 1, self-loop: Q = 1 / (1 − γ).
+
+    >>> A, b = lstdq_matrices(np.ones((1, 1)), np.ones((1, 1)), np.ones(1), 0.5)
+    >>> float(solve_rank_safe(A, b)[0])
+    2.0
     """
     g = _check_gamma(gamma)
     phi = np.asarray(features, dtype=np.float64)
@@ -107,29 +120,6 @@ def lstdq_matrices(
     return A, phi.T @ r
 
 
-def lstdq(
-    features: np.ndarray,
-    next_features: np.ndarray,
-    rewards: np.ndarray,
-    gamma: float,
-    *,
-    ridge: float = 0.0,
-) -> np.ndarray:
-    """LSTDQ weights ``w`` with ``Q(s, a) ≈ φ(s, a) · w`` (dense form).
-
-    See :func:`lstdq_matrices` for the parameters. Returns ndarray of shape (K,).
-
-    Examples
-    --------
-    One state, one action, reward 1, self-loop: Q = 1 / (1 − γ).
-
-    >>> float(lstdq(np.ones((1, 1)), np.ones((1, 1)), np.ones(1), 0.5)[0])
-    2.0
-    """
-    A, b = lstdq_matrices(features, next_features, rewards, gamma, ridge=ridge)
-    return solve_rank_safe(A, b)
-
-
 class BlockLSTDQ:
     """LSTDQ for per-action block features on a fixed batch, for repeated evaluations.
 
@@ -139,8 +129,36 @@ class BlockLSTDQ:
     :meth:`matrices` call then costs one ``k × k`` product per pair (a, π(s′)) of
     actions, ``n k²`` flops in all, for ``Φᵀ Φ′_π``.
 
-    Parameters are those of :func:`lstdq_block_matrices` except ``next_actions`` and
-    ``gamma``, which :meth:`matrices` and :meth:`solve` take.
+    :meth:`matrices` equals :func:`lstdq_matrices` on ``action_blocks(ψ, a)`` and
+    ``action_blocks(ψ′, π(s′))`` (with zero rows where ``absorbing``), tested.
+
+    Parameters
+    ----------
+    state_features : ndarray of shape (n, k)
+        ψ(s) of the samples.
+    actions : ndarray of shape (n,), int
+    rewards : ndarray of shape (n,)
+    next_state_features : ndarray of shape (n, k)
+        ψ(s′).
+    n_actions : int
+    absorbing : ndarray of shape (n,), bool, optional
+        True where s′ is absorbing (``terminated``): its Φ′ row is zero. Truncated
+        samples are not absorbing.
+    ridge : float, default=0
+        Adds ``n * ridge * I`` to A, as in :func:`lstdq_matrices`.
+
+    Examples
+    --------
+    One state, one action, reward 1: Q = 1 / (1 − γ) for a self-loop, 1 when the
+    successor is absorbing.
+
+    >>> psi = np.ones((1, 1))
+    >>> loop = BlockLSTDQ(psi, np.array([0]), np.ones(1), psi, 1)
+    >>> float(solve_rank_safe(*loop.matrices(np.array([0]), 0.5))[0])
+    2.0
+    >>> end = BlockLSTDQ(psi, np.array([0]), np.ones(1), psi, 1, absorbing=np.array([True]))
+    >>> float(solve_rank_safe(*end.matrices(np.array([0]), 0.5))[0])
+    1.0
     """
 
     def __init__(
@@ -161,12 +179,12 @@ class BlockLSTDQ:
         n, k = psi.shape
         if psi_next.shape != (n, k) or acts.shape != (n,) or r.shape != (n,):
             raise ValueError(
-                "lstdq_blocks needs state_features (n, k), next_state_features of the same shape, "
+                "BlockLSTDQ needs state_features (n, k), next_state_features of the same shape, "
                 f"actions (n,) and rewards (n,). Got {psi.shape}, {psi_next.shape}, {acts.shape} "
                 f"and {r.shape} instead."
             )
         if n and (acts.min() < 0 or acts.max() >= n_actions):
-            raise ValueError(f"lstdq_blocks needs actions in [0, {n_actions}). Got [{acts.min()}, {acts.max()}].")
+            raise ValueError(f"BlockLSTDQ needs actions in [0, {n_actions}). Got [{acts.min()}, {acts.max()}].")
         live = np.ones(n, dtype=bool) if absorbing is None else ~np.asarray(absorbing, dtype=bool).reshape(n)
         self.n, self.k, self.n_actions = n, k, int(n_actions)
         self._order = np.argsort(acts, kind="stable")
@@ -188,8 +206,22 @@ class BlockLSTDQ:
             self._A0[np.diag_indices_from(self._A0)] += n * float(ridge)
 
     def matrices(self, next_actions: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(A, b)`` for the policy whose actions at the next states are ``next_actions``
-        (shape (n,), in the original sample order)."""
+        """``(A, b)`` for the policy whose actions at the next states are ``next_actions``.
+
+        Parameters
+        ----------
+        next_actions : ndarray of shape (n,), int
+            π(s′), the evaluated policy's action at each next state, in the original
+            sample order.
+        gamma : float in [0, 1)
+
+        Returns
+        -------
+        A : ndarray of shape (k * n_actions, k * n_actions)
+        b : ndarray of shape (k * n_actions,)
+            Block ``a`` belongs to action ``a``; the solved weights' (k, n_actions) view
+            is :func:`~gym_transfer.agents.basis.block_weights`.
+        """
         g = _check_gamma(gamma)
         nxt = np.asarray(next_actions, dtype=np.int64)[self._order]
         k, n_a = self.k, self.n_actions
@@ -206,80 +238,3 @@ class BlockLSTDQ:
                     if np.any(sel):
                         A[rows, a2 * k : (a2 + 1) * k] -= g * (P[sel].T @ N[sel])
         return A, self.b.copy()
-
-    def solve(self, next_actions: np.ndarray, gamma: float) -> np.ndarray:
-        """LSTDQ weights, shape (k * n_actions,)."""
-        A, b = self.matrices(next_actions, gamma)
-        return solve_rank_safe(A, b)
-
-
-def lstdq_block_matrices(
-    state_features: np.ndarray,
-    actions: np.ndarray,
-    rewards: np.ndarray,
-    next_state_features: np.ndarray,
-    next_actions: np.ndarray,
-    n_actions: int,
-    gamma: float,
-    *,
-    absorbing: np.ndarray | None = None,
-    ridge: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """LSTDQ ``(A, b)`` for per-action block features, from state features.
-
-    Equals :func:`lstdq_matrices` on ``action_blocks(ψ, a)`` and
-    ``action_blocks(ψ′, π(s′))`` (with zero rows where ``absorbing``), tested.
-
-    Parameters
-    ----------
-    state_features : ndarray of shape (n, k)
-        ψ(s) of the samples.
-    actions : ndarray of shape (n,), int
-    rewards : ndarray of shape (n,)
-    next_state_features : ndarray of shape (n, k)
-        ψ(s′).
-    next_actions : ndarray of shape (n,), int
-        π(s′), the evaluated policy's action at each next state.
-    n_actions : int
-    gamma : float in [0, 1)
-    absorbing : ndarray of shape (n,), bool, optional
-        True where s′ is absorbing (``terminated``): its Φ′ row is zero. Truncated
-        samples are not absorbing.
-    ridge : float, default=0
-
-    Returns
-    -------
-    A : ndarray of shape (k * n_actions, k * n_actions)
-    b : ndarray of shape (k * n_actions,)
-    """
-    system = BlockLSTDQ(
-        state_features, actions, rewards, next_state_features, n_actions, absorbing=absorbing, ridge=ridge
-    )
-    return system.matrices(next_actions, gamma)
-
-
-def lstdq_blocks(
-    state_features: np.ndarray,
-    actions: np.ndarray,
-    rewards: np.ndarray,
-    next_state_features: np.ndarray,
-    next_actions: np.ndarray,
-    n_actions: int,
-    gamma: float,
-    *,
-    absorbing: np.ndarray | None = None,
-    ridge: float = 0.0,
-) -> np.ndarray:
-    """LSTDQ weights for per-action block features; see :func:`lstdq_block_matrices`.
-
-    Returns
-    -------
-    ndarray of shape (k * n_actions,)
-        Block ``a`` holds the weights of action ``a``
-        (:func:`~gym_transfer.agents.basis.block_weights` gives the (k, n_actions) view).
-    """
-    A, b = lstdq_block_matrices(
-        state_features, actions, rewards, next_state_features, next_actions, n_actions, gamma,
-        absorbing=absorbing, ridge=ridge,
-    )
-    return solve_rank_safe(A, b)

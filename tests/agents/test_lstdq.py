@@ -6,13 +6,7 @@ import numpy as np
 import pytest
 
 from gym_transfer.agents.basis import OneHotBasis, action_blocks
-from gym_transfer.agents.lstdq import (
-    lstdq,
-    lstdq_block_matrices,
-    lstdq_blocks,
-    lstdq_matrices,
-    solve_rank_safe,
-)
+from gym_transfer.agents.lstdq import BlockLSTDQ, lstdq_matrices, solve_rank_safe
 
 from ._chain import ChainWalk, chain_model
 
@@ -52,9 +46,11 @@ def test_lstdq_equals_closed_form_q_pi_on_chain():
     psi2 = OneHotBasis(n).phi(s2[:, None].astype(float))
     feats = action_blocks(psi, a, 2)
     nxt = action_blocks(psi2, pi[s2], 2)
-    w = lstdq(feats, nxt, r, gamma)
+    w = solve_rank_safe(*lstdq_matrices(feats, nxt, r, gamma))
     q_lstdq = w.reshape(2, n).T  # block a holds action a's weights
     np.testing.assert_allclose(q_lstdq, q_exact, rtol=0, atol=1e-10)
+    w_blocks = solve_rank_safe(*BlockLSTDQ(psi, a, r, psi2, 2).matrices(pi[s2], gamma))  # what LSPI solves
+    np.testing.assert_allclose(w_blocks.reshape(2, n).T, q_exact, rtol=0, atol=1e-10)
 
 
 def test_absorbing_rows_are_zero_truncated_are_not():
@@ -62,7 +58,8 @@ def test_absorbing_rows_are_zero_truncated_are_not():
     # self-loop: Q = 1 / (1 - γ).
     psi = np.ones((1, 1))
     for absorbing, expected in ((True, 1.0), (False, 2.0)):
-        w = lstdq_blocks(psi, np.array([0]), np.ones(1), psi, np.array([0]), 1, 0.5, absorbing=np.array([absorbing]))
+        system = BlockLSTDQ(psi, np.array([0]), np.ones(1), psi, 1, absorbing=np.array([absorbing]))
+        w = solve_rank_safe(*system.matrices(np.array([0]), 0.5))
         assert w[0] == pytest.approx(expected)
 
 
@@ -75,7 +72,7 @@ def test_block_form_equals_dense_form():
     absorbing = rng.random(n) < 0.2
     dense_next = action_blocks(psi2, a2, n_a) * ~absorbing[:, None]
     A_d, b_d = lstdq_matrices(action_blocks(psi, a, n_a), dense_next, r, 0.8, ridge=1e-3)
-    A_b, b_b = lstdq_block_matrices(psi, a, r, psi2, a2, n_a, 0.8, absorbing=absorbing, ridge=1e-3)
+    A_b, b_b = BlockLSTDQ(psi, a, r, psi2, n_a, absorbing=absorbing, ridge=1e-3).matrices(a2, 0.8)
     np.testing.assert_allclose(A_b, A_d, atol=1e-10)
     np.testing.assert_allclose(b_b, b_d, atol=1e-10)
 
@@ -85,7 +82,7 @@ def test_rank_safe_solve_with_an_unseen_action():
     n, k = 50, 3
     psi = rng.normal(size=(n, k))
     a = np.zeros(n, dtype=int)  # action 1 never taken: its block of A is all zeros
-    w = lstdq_blocks(psi, a, rng.normal(size=n), psi, a, 2, 0.9)
+    w = solve_rank_safe(*BlockLSTDQ(psi, a, rng.normal(size=n), psi, 2).matrices(a, 0.9))
     assert np.all(np.isfinite(w))
     np.testing.assert_array_equal(w[k:], 0.0)  # minimum-norm: unseen block stays 0
 
@@ -98,6 +95,13 @@ def test_solve_rank_safe_singular_matches_lstsq():
 
 def test_lstdq_shape_and_gamma_errors():
     with pytest.raises(ValueError, match="'gamma' parameter of lstdq must be in"):
-        lstdq(np.ones((2, 1)), np.ones((2, 1)), np.ones(2), 1.0)
+        lstdq_matrices(np.ones((2, 1)), np.ones((2, 1)), np.ones(2), 1.0)
     with pytest.raises(ValueError, match="lstdq needs features"):
-        lstdq(np.ones((2, 1)), np.ones((3, 1)), np.ones(2), 0.5)
+        lstdq_matrices(np.ones((2, 1)), np.ones((3, 1)), np.ones(2), 0.5)
+    system = BlockLSTDQ(np.ones((2, 1)), np.zeros(2, dtype=int), np.ones(2), np.ones((2, 1)), 1)
+    with pytest.raises(ValueError, match="'gamma' parameter of lstdq must be in"):
+        system.matrices(np.zeros(2, dtype=int), 1.0)
+    with pytest.raises(ValueError, match="BlockLSTDQ needs state_features"):
+        BlockLSTDQ(np.ones((2, 1)), np.zeros(2, dtype=int), np.ones(2), np.ones((3, 1)), 1)
+    with pytest.raises(ValueError, match=r"BlockLSTDQ needs actions in \[0, 1\)"):
+        BlockLSTDQ(np.ones((2, 1)), np.array([0, 1]), np.ones(2), np.ones((2, 1)), 1)
