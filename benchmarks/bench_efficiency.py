@@ -1,0 +1,472 @@
+"""Transfer efficiency of the dynamics-consistent mapping, measured against LSPI's own noise.
+
+Transfer efficiency (issue goal: ≥ 0.9) is TrLSPI's control steps with the learned
+mapping χ ÷ with the reference mapping χ*, on the same source samples. Per seed that
+ratio is dominated by LSPI: its outcomes on PoleSwingUp are bimodal (≈ 3,000 steps or
+< 200), and LSPI's first policy (greedy on w = 0: always the first action) is not
+mirror-symmetric, so even χ* against the equally right mirror∘χ* on the same samples
+gave per-seed ratios of 0.06, 13 and 1.0. This benchmark therefore:
+
+- fits χ once per (pair, seed) (``fit_mapping(method="dynamics")`` on the pair's 5,000 +
+  2,000 samples, as ``bench_correspondence.py`` does) and reads from
+  :func:`~gym_transfer.mapping.assess` the symmetry T that χ chose (``best_symmetry``);
+- compares χ with **T ∘ χ*** (the reference composed with that symmetry), not with χ*;
+- runs ``--reps`` independent held-out source sets per seed (2,000 source samples each,
+  the pair's regime: uniform PoleSwingUp states or random CartPole episodes), every arm on
+  the same set with the same TrLSPI and evaluation seeds (paired), in both TrLSPI modes;
+- reports ratios of means and of IQMs over seeds (each seed's mean over its replicates),
+  with a paired BCa bootstrap over seeds (``scipy.stats.bootstrap``, seeded);
+- and two controls on the same samples:
+
+  * **exact**: T′ ∘ χ*, the other member of the symmetry group — an exactly right
+    mapping. Its ratio to T ∘ χ* is what a perfect learner would get under this noise;
+  * **wrong**: T ∘ χ* ∘ R, with R flipping the *source* pole angle θ. The mapped states
+    have the same distribution (θ is symmetric in every pair's source samples) and the
+    actions the same marginal, but each sample's state-action correspondence is broken.
+    Its ratio shows what efficiency a wrong mapping that spreads states gets: under
+    ``"simulate"`` the target env supplies the true successor, so with random source
+    actions the transferred set is statistically the same as the reference's.
+
+Resumable (``efficiency_fits.csv`` keeps each fitted χ's matrices, ``efficiency_runs.csv``
+one row per TrLSPI run; done rows are skipped) and shardable. Rows carry the commit that
+produced them and the last commit of ``gym_transfer/mapping`` (``learner_rev``); rows of an
+older learner are ignored and refit/rerun::
+
+    nohup setsid nice -n 19 .venv/bin/python benchmarks/bench_efficiency.py --shard 0/2 > /work/logs/eff0.log 2>&1 &
+    nohup setsid nice -n 19 .venv/bin/python benchmarks/bench_efficiency.py --shard 1/2 > /work/logs/eff1.log 2>&1 &
+    .venv/bin/python benchmarks/bench_efficiency.py --aggregate
+
+``--aggregate`` writes ``results/mapping/efficiency.md``, ``efficiency.csv`` (one row per
+pair, mode and ratio) and ``efficiency.png``.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import subprocess  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import gym_transfer  # noqa: E402,F401  (registers the envs)
+from gym_transfer.mapping import HandCodedMapping, assess, fit_mapping  # noqa: E402
+from gym_transfer.pairs import Symmetry, TaskPair, get_pair  # noqa: E402
+
+PAIRS = ("psu-to-psu", "psu-to-psu-transformed", "cartpole-to-psu")
+PAIR_LABELS = {"psu-to-psu": "(a) PSU → PSU", "psu-to-psu-transformed": "(b) PSU → PSU transformed",
+               "cartpole-to-psu": "(c) CartPole → PSU"}
+MODES = ("simulate", "nearest")
+ARMS = ("learned", "comparator", "exact", "wrong")
+ARM_LABELS = {"learned": "learned χ (dynamics-consistent)", "comparator": "T ∘ χ* (reference, χ's symmetry)",
+              "exact": "T′ ∘ χ* (reference, other symmetry)", "wrong": "T ∘ χ* ∘ (source θ flipped)"}
+#: ratio name -> (numerator arm, label); the denominator is always the comparator
+RATIOS = {"efficiency": ("learned", "learned χ ÷ T∘χ* (the efficiency)"),
+          "control_exact": ("exact", "exact control T′∘χ* ÷ T∘χ*"),
+          "control_wrong": ("wrong", "wrong control T∘χ*∘R ÷ T∘χ*")}
+THETA = 2  # the pole angle's index in both source tasks (PoleSwingUp and CartPole: x, ẋ, θ, θ̇)
+N_HELD = 2000
+N_EVAL = 10
+METHOD = "dynamics"
+OUT = Path("results/mapping")
+#: The dynamics learner's code: a commit touching these makes a fit stale (it is refit).
+LEARNER_FILES = ("gym_transfer/mapping/dynamics_consistent.py", "gym_transfer/mapping/gromov_wasserstein.py",
+                 "gym_transfer/mapping/fit.py")
+FITS = OUT / "efficiency_fits.csv"
+FIT_FIELDS = ["pair", "seed", "method", "learner_rev", "commit", "fit_cpu_s", "state_matrix", "state_offset",
+              "action_map", "best_symmetry", "r2", "r2_min", "dynamics_score"]
+RUN_FIELDS = ["pair", "seed", "rep", "mode", "arm", "mapping_digest", "learner_rev", "commit", "symmetry", "control_steps",
+              "lspi_iterations", "converged", "distinct_frac", "action_share_min", "cpu_s"]
+
+
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def revisions() -> tuple[str, str]:
+    """(HEAD commit, last commit touching the learner's files), '+dirty' when uncommitted changes exist."""
+    head = _git("rev-parse", "--short", "HEAD")
+    learner = _git("log", "-1", "--format=%h", "--", *LEARNER_FILES)
+    if _git("status", "--porcelain", "--", *LEARNER_FILES):
+        learner += "+dirty"
+    if _git("status", "--porcelain", "--untracked-files=no"):
+        head += "+dirty"
+    return head, learner
+
+
+def _read(path: Path) -> list[dict[str, str]]:
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def _append(path: Path, fields: list[str], rows: list[dict[str, Any]]) -> None:
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        if new:
+            w.writeheader()
+        w.writerows(rows)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def digest(fit: dict[str, Any]) -> str:
+    """Short hash of a fitted χ and its chosen symmetry: the runs depend on nothing else of the fit."""
+    import hashlib
+
+    text = json.dumps([fit["pair"], int(fit["seed"]), fit["state_matrix"], fit["state_offset"], fit["action_map"],
+                       fit["best_symmetry"]])
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def unit_seeds(pair_id: str, seed: int, rep: int) -> tuple[int, int]:
+    """(held-out collection seed, TrLSPI + evaluation seed) of one replicate, from a SeedSequence."""
+    ss = np.random.SeedSequence([20261214, PAIRS.index(pair_id), seed, rep])
+    a, b = ss.generate_state(2)
+    return int(a) % (2**31 - 1), int(b) % (2**31 - 1)
+
+
+# ------------------------------------------------------------------ one (pair, seed)
+def fit_one(pair: TaskPair, seed: int, head: str, learner: str) -> dict[str, Any]:
+    """Fit χ on the pair's samples of ``seed`` and read its best symmetry off ``assess``."""
+    import torch
+
+    torch.set_num_threads(1)
+    source, target = pair.collect(seed)
+    held, _ = pair.collect(10_000 + seed, n_source=N_HELD, n_target=2)  # bench_correspondence's held-out set
+    t0 = time.process_time()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chi: Any = fit_mapping(source, target, method=METHOD, random_state=seed)
+    cpu = time.process_time() - t0
+    tgt_env = pair.make_target()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = assess(chi, held, target, pair=pair, env=tgt_env, random_state=seed)
+    assert rep.r2 is not None
+    return {"pair": pair.id, "seed": seed, "method": METHOD, "learner_rev": learner, "commit": head,
+            "fit_cpu_s": round(cpu, 3), "state_matrix": json.dumps(np.asarray(chi.state_matrix_).tolist()),
+            "state_offset": json.dumps(np.asarray(chi.state_offset_).tolist()),
+            "action_map": json.dumps(np.asarray(chi.action_map_).tolist()), "best_symmetry": rep.best_symmetry,
+            "r2": json.dumps([float(x) for x in rep.r2]), "r2_min": float(np.nanmin(rep.r2)),
+            "dynamics_score": rep.dynamics_score}
+
+
+def arms(pair: TaskPair, fit: dict[str, str]) -> tuple[dict[str, HandCodedMapping], str, Any]:
+    """The four mappings of a (pair, seed), each fitted on the seed's target pool ("nearest")."""
+    src_env, tgt_env = pair.make_source(), pair.make_target()
+    _, target = pair.collect(int(fit["seed"]))
+    ref = pair.reference_mapping(src_env, tgt_env)
+    assert ref is not None
+    group = pair.symmetry_group(tgt_env)
+    best: Symmetry = next(s for s in group if s.name == fit["best_symmetry"])
+    other: Symmetry = next(s for s in group if s.name != fit["best_symmetry"])
+    learned = HandCodedMapping(np.array(json.loads(fit["state_matrix"])), np.array(json.loads(fit["action_map"])),
+                               source=ref.source_action_values_, target=ref.target_action_values_,
+                               state_offset=np.array(json.loads(fit["state_offset"])), name="learned")
+    comparator = best.compose(ref)
+    assert comparator.state_matrix_ is not None
+    flip = np.eye(ref.source_dim_)
+    flip[THETA, THETA] = -1.0
+    wrong = HandCodedMapping(comparator.state_matrix_ @ flip, comparator.action_map_,
+                             source=ref.source_action_values_, target=ref.target_action_values_,
+                             state_offset=comparator.state_offset_, name="wrong")
+    maps = {"learned": learned, "comparator": comparator, "exact": other.compose(ref), "wrong": wrong}
+    return {k: m.fit(target=target) for k, m in maps.items()}, best.name, tgt_env
+
+
+def run_unit(pair: TaskPair, fit: dict[str, str], built: tuple[dict[str, HandCodedMapping], str, Any], rep: int,
+             todo: set[tuple[str, str]], head: str, learner: str) -> list[dict[str, Any]]:
+    """Every (mode, arm) of ``todo`` on replicate ``rep``'s held-out source set (``built``: :func:`arms`)."""
+    from gym_transfer.agents import TrLSPI, evaluate
+
+    seed = int(fit["seed"])
+    maps, sym, tgt_env = built
+    collect_seed, run_seed = unit_seeds(pair.id, seed, rep)
+    held, _ = pair.collect(collect_seed, n_source=N_HELD, n_target=2)
+    rows = []
+    for mode, arm in sorted(todo):
+        t0 = time.process_time()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            agent = TrLSPI(tgt_env, maps[arm], source_samples=held, n_transfer=N_HELD, mode=mode,  # type: ignore[arg-type]
+                           random_state=run_seed).learn()
+            ev = evaluate(agent, tgt_env, n_episodes=N_EVAL, seed=run_seed)
+        d = agent.diagnostics_ or {}
+        rows.append({"pair": pair.id, "seed": seed, "rep": rep, "mode": mode, "arm": arm,
+                     "mapping_digest": digest(fit), "learner_rev": learner,
+                     "commit": head, "symmetry": sym, "control_steps": float(np.mean(ev.lengths)),
+                     "lspi_iterations": agent.n_iter_, "converged": int(agent.converged_),
+                     "distinct_frac": d.get("distinct_fraction", math.nan),
+                     "action_share_min": d.get("action_share_min", math.nan),
+                     "cpu_s": round(time.process_time() - t0, 3)})
+    return rows
+
+
+def run(args: argparse.Namespace) -> None:
+    from tqdm import tqdm
+
+    global OUT, FITS
+    OUT, FITS = Path(args.out), Path(args.out) / FITS.name
+    OUT.mkdir(parents=True, exist_ok=True)
+    head, learner = revisions()
+    k, n = (int(x) for x in args.shard.split("/"))
+    units = [(p, s) for s in range(args.seeds) for p in args.pairs][k::n]
+    # Fits of this learner revision only (an older learner's are stale); runs of exactly that χ.
+    for p, s in tqdm(units, desc=f"shard {k}/{n} (learner {learner})"):
+        pair = get_pair(p)
+        fits = [r for r in _read(FITS) if r["pair"] == p and int(r["seed"]) == s and r["learner_rev"] == learner]
+        if not fits:
+            _append(FITS, FIT_FIELDS, [fit_one(pair, s, head, learner)])
+            fits = [r for r in _read(FITS) if r["pair"] == p and int(r["seed"]) == s and r["learner_rev"] == learner]
+        fit = fits[0]
+        done = {(int(r["rep"]), r["mode"], r["arm"]) for path in sorted(OUT.glob("efficiency_runs_*.csv"))
+                for r in _read(path) if r["pair"] == p and int(r["seed"]) == s and r["mapping_digest"] == digest(fit)}
+        built = None
+        for rep in range(args.reps):
+            todo = {(m, a) for m in args.modes for a in ARMS if (rep, m, a) not in done}
+            if todo:
+                built = built or arms(pair, fit)
+                _append(OUT / f"efficiency_runs_{k}.csv", RUN_FIELDS,
+                        run_unit(pair, fit, built, rep, todo, head, learner))
+
+
+# ------------------------------------------------------------------ aggregate
+def _iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    from scipy.stats import trim_mean
+
+    return trim_mean(x, 0.25, axis=axis)  # type: ignore[no-any-return]
+
+
+def ratio_ci(num: np.ndarray, den: np.ndarray, stat: str, seed: int = 0) -> tuple[float, float, float]:
+    """Ratio of means (or IQMs) of per-seed values, with a paired 95 % BCa bootstrap over seeds."""
+    from scipy.stats import bootstrap
+
+    f = np.mean if stat == "mean" else _iqm
+
+    def ratio(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+        return f(a, axis=axis) / np.maximum(f(b, axis=axis), 1e-12)  # type: ignore[no-any-return]
+
+    point = float(ratio(num, den))
+    if num.size < 3 or np.all(num == num[0]) and np.all(den == den[0]):
+        return point, math.nan, math.nan
+    res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
+                    method="BCa", random_state=np.random.default_rng(seed))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if not (math.isfinite(lo) and math.isfinite(hi)):  # BCa degenerates on ties: fall back to percentile
+        res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
+                        method="percentile", random_state=np.random.default_rng(seed))
+        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return point, lo, hi
+
+
+def load_runs() -> tuple[list[dict[str, str]], list[dict[str, str]]]:
+    """The run and fit rows of the newest learner revision present in the fits file."""
+    fits = _read(FITS)
+    if not fits:
+        raise SystemExit(f"no fits in {FITS}")
+    runs = [r for p in sorted(OUT.glob("efficiency_runs_*.csv")) for r in _read(p)]
+    return fits, runs
+
+
+def per_seed(runs: list[dict[str, str]], pair: str, mode: str, arm: str) -> dict[int, float]:
+    """Seed -> mean control steps over its replicates."""
+    vals: dict[int, list[float]] = {}
+    for r in runs:
+        if r["pair"] == pair and r["mode"] == mode and r["arm"] == arm:
+            vals.setdefault(int(r["seed"]), []).append(float(r["control_steps"]))
+    return {s: float(np.mean(v)) for s, v in vals.items()}
+
+
+def aggregate(args: argparse.Namespace) -> None:
+    global OUT, FITS
+    OUT, FITS = Path(args.out), Path(args.out) / FITS.name
+    fits, runs = load_runs()
+    learner = args.learner_rev or fits[-1]["learner_rev"]
+    fits = [f for f in fits if f["learner_rev"] == learner]
+    digests = {digest(f) for f in fits}
+    runs = [r for r in runs if r["mapping_digest"] in digests]
+    commits = sorted({r["commit"] for r in runs} | {f["commit"] for f in fits})
+    table: list[dict[str, Any]] = []
+    steps: dict[tuple[str, str, str], tuple[float, float, float, int]] = {}
+    for pair in PAIRS:
+        for mode in MODES:
+            per = {a: per_seed(runs, pair, mode, a) for a in ARMS}
+            seeds = sorted(set.intersection(*(set(v) for v in per.values()))) if all(per.values()) else []
+            if not seeds:
+                continue
+            reps = {int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode}
+            M = {a: np.array([per[a][s] for s in seeds]) for a in ARMS}
+            rng = np.random.default_rng(1)
+            for a in ARMS:
+                b = rng.choice(M[a], size=(4000, M[a].size)).mean(axis=1)
+                steps[(pair, mode, a)] = (float(M[a].mean()), float(np.quantile(b, 0.025)),
+                                          float(np.quantile(b, 0.975)), len(seeds))
+            for name, (arm, label) in RATIOS.items():
+                for stat in ("mean", "iqm"):
+                    pt, lo, hi = ratio_ci(M[arm], M["comparator"], stat)
+                    table.append({"pair": pair, "mode": mode, "ratio": name, "statistic": stat, "value": pt,
+                                  "ci_low": lo, "ci_high": hi, "n_seeds": len(seeds), "reps_per_seed": len(reps),
+                                  "numerator_mean_steps": float(M[arm].mean()),
+                                  "comparator_mean_steps": float(M["comparator"].mean()), "label": label,
+                                  "learner_rev": learner})
+    if not table:
+        raise SystemExit("no complete (pair, mode) yet")
+    with (OUT / "efficiency.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+    _write_md(table, steps, fits, runs, learner, commits)
+    _plot(table, steps)
+    print((OUT / "efficiency.md").read_text())
+
+
+def _fmt(pt: float, lo: float, hi: float) -> str:
+    return f"{pt:.2f} [{lo:.2f}, {hi:.2f}]" if math.isfinite(lo) else f"{pt:.2f}"
+
+
+def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dict[str, str]],
+              runs: list[dict[str, str]], learner: str, commits: list[str]) -> None:
+    cpu_fit = sum(float(f["fit_cpu_s"]) for f in fits)
+    cpu_runs = sum(float(r["cpu_s"]) for r in runs)
+    lines = [
+        "# Transfer efficiency of the dynamics-consistent mapping (benchmarks/bench_efficiency.py)", "",
+        f"Learner: `fit_mapping(method=\"dynamics\")` at the last commit of gym_transfer/mapping `{learner}`; rows "
+        f"from commit(s) {', '.join(f'`{c}`' for c in commits)}. CPU: {cpu_fit / 60:.1f} min fitting "
+        f"{len(fits)} mappings, {cpu_runs / 60:.1f} min in {len(runs)} TrLSPI runs (fit + evaluation).", "",
+        "Per (pair, seed): χ fit once on the pair's 5,000 + 2,000 samples; T = the symmetry χ chose (assess's "
+        "best_symmetry); then, on each of several held-out sets of 2,000 source samples (the pair's regime), "
+        "TrLSPI with four mappings on the same samples and seeds, 10 greedy evaluation episodes (cap 3,000). "
+        "A seed's value is its mean over the replicates; the ratios are of means (or IQMs) over seeds, with a "
+        "paired 95 % BCa bootstrap over seeds. The **exact** control is an exactly right mapping in place of χ "
+        "(what a perfect learner gets under LSPI's noise); the **wrong** control keeps χ*'s state distribution "
+        "but breaks every sample's correspondence (source pole angle flipped).", "",
+        "## Ratios to T ∘ χ* (goal: efficiency ≥ 0.9)", "",
+        "| pair | TrLSPI mode | seeds × reps | efficiency: learned ÷ T∘χ*, mean | IQM | exact control, mean | IQM "
+        "| wrong control, mean | IQM |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    idx = {(r["pair"], r["mode"], r["ratio"], r["statistic"]): r for r in table}
+    for pair in PAIRS:
+        for mode in MODES:
+            if (pair, mode, "efficiency", "mean") not in idx:
+                continue
+            e = idx[(pair, mode, "efficiency", "mean")]
+            cells = [_fmt(idx[(pair, mode, r, s)]["value"], idx[(pair, mode, r, s)]["ci_low"],
+                          idx[(pair, mode, r, s)]["ci_high"]) for r in RATIOS for s in ("mean", "iqm")]
+            lines.append(f"| {PAIR_LABELS[pair]} | {mode} | {e['n_seeds']} × {e['reps_per_seed']} | "
+                         + " | ".join(cells) + " |")
+    lines += ["", "## Mean control steps per arm (mean over seeds of the per-seed means, 95 % bootstrap)", "",
+              "| pair | TrLSPI mode | " + " | ".join(ARM_LABELS[a] for a in ARMS) + " |",
+              "| --- | --- |" + " --- |" * len(ARMS)]
+    for pair in PAIRS:
+        for mode in MODES:
+            if (pair, mode, "learned") in steps:
+                lines.append(f"| {PAIR_LABELS[pair]} | {mode} | " + " | ".join(
+                    "{:.0f} [{:.0f}, {:.0f}]".format(*steps[(pair, mode, a)][:3]) for a in ARMS) + " |")
+    lines += ["", "## The learned mappings", "",
+              "| pair | seeds | min R² over state dims (mean, min) | symmetry chosen | fit CPU s (median) |",
+              "| --- | --- | --- | --- | --- |"]
+    for pair in PAIRS:
+        f = [x for x in fits if x["pair"] == pair]
+        if not f:
+            continue
+        r2 = np.array([float(x["r2_min"]) for x in f])
+        syms = {s: sum(x["best_symmetry"] == s for x in f) for s in sorted({x["best_symmetry"] for x in f})}
+        lines.append(f"| {PAIR_LABELS[pair]} | {len(f)} | {r2.mean():.3f}, {r2.min():.3f} | "
+                     f"{', '.join(f'{k} {v}' for k, v in syms.items())} | "
+                     f"{np.median([float(x['fit_cpu_s']) for x in f]):.1f} |")
+    lines += ["", "![transfer efficiency](efficiency.png)", ""]
+    (OUT / "efficiency.md").write_text("\n".join(lines) + "\n")
+
+
+def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), sharey="row")
+    idx = {(r["pair"], r["mode"], r["ratio"], r["statistic"]): r for r in table}
+    colors = {"efficiency": "tab:blue", "control_exact": "tab:green", "control_wrong": "tab:red"}
+    arm_colors = {"learned": "tab:blue", "comparator": "black", "exact": "tab:green", "wrong": "tab:red"}
+    x = np.arange(len(MODES))
+    for j, pair in enumerate(PAIRS):
+        ax = axes[0, j]
+        for i, name in enumerate(RATIOS):
+            pts: list[float] = []
+            err: list[list[float]] = [[], []]
+            for mode in MODES:
+                r = idx.get((pair, mode, name, "mean"))
+                v, lo, hi = (r["value"], r["ci_low"], r["ci_high"]) if r else (math.nan,) * 3
+                pts.append(v)
+                err[0].append(v - lo if math.isfinite(lo) else 0)
+                err[1].append(hi - v if math.isfinite(hi) else 0)
+            ax.bar(x + (i - 1) * 0.26, pts, 0.26, yerr=err, capsize=3, color=colors[name], label=RATIOS[name][1])
+        ax.axhline(1.0, color="gray", lw=1)
+        ax.axhline(0.9, color="tab:green", lw=1, ls="--", label="goal 0.9")
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"TrLSPI {m}" for m in MODES])
+        ax.set_title(PAIR_LABELS[pair])
+        ax.grid(axis="y", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("ratio of mean control steps\nto T ∘ χ* (95 % paired bootstrap)")
+        ax = axes[1, j]
+        for i, arm in enumerate(ARMS):
+            vals = [steps.get((pair, m, arm), (math.nan,) * 4) for m in MODES]
+            ax.bar(x + (i - 1.5) * 0.2, [v[0] for v in vals], 0.2,
+                   yerr=[[v[0] - v[1] if math.isfinite(v[1]) else 0 for v in vals],
+                         [v[2] - v[0] if math.isfinite(v[2]) else 0 for v in vals]],
+                   capsize=3, color=arm_colors[arm], label=ARM_LABELS[arm])
+        n = next((v[3] for k, v in steps.items() if k[0] == pair), 0)
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"TrLSPI {m}" for m in MODES])
+        ax.set_title(f"{PAIR_LABELS[pair]}: control steps ({n} seeds)")
+        ax.grid(axis="y", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("mean control steps (cap 3,000)")
+    h0, l0 = axes[0, 0].get_legend_handles_labels()
+    h1, l1 = axes[1, 0].get_legend_handles_labels()
+    fig.legend(h0, l0, loc="upper center", ncol=4, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.955))
+    fig.legend(h1, l1, loc="lower center", ncol=4, fontsize=9, frameon=False)
+    fig.suptitle("Transfer efficiency on 2,000 source samples: the learned χ against the reference composed with "
+                 "χ's symmetry, with an exact and a wrong control", fontsize=11)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.92))
+    fig.savefig(OUT / "efficiency.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--reps", type=int, default=5, help="held-out source sets per seed")
+    ap.add_argument("--pairs", nargs="+", default=list(PAIRS), choices=PAIRS)
+    ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
+    ap.add_argument("--shard", default="0/1", help="k/n: every n-th (pair, seed) starting at k")
+    ap.add_argument("--aggregate", action="store_true", help="only aggregate into efficiency.md/.csv/.png")
+    ap.add_argument("--out", default=str(OUT), help="results folder (default results/mapping)")
+    ap.add_argument("--learner-rev", default=None, help="aggregate this learner revision (default the newest fit)")
+    args = ap.parse_args()
+    if args.aggregate:
+        aggregate(args)
+    else:
+        run(args)
+
+
+if __name__ == "__main__":
+    main()
