@@ -156,7 +156,11 @@ def _builtin_methods() -> list[tuple[str, _Builder, Kind, str]]:
         ("trlspi-simulate", trlspi_method("simulate"), "transfer",
          "TrLSPI: χ-mapped state and action, successor from the target env as a generative model"),
     ]
-    return paper + [(name, build, "transfer", desc) for name, (build, desc) in VARIANTS.items()]
+    # TrLSPI through fit_mapping's other learners
+    from gym_transfer.experiments.learned import LEARNED
+
+    return (paper + [(name, build, "transfer", desc) for name, (build, desc) in VARIANTS.items()]
+            + [(name, build, "transfer", desc) for name, (build, desc) in LEARNED.items()])
 
 
 def _ensure_builtins() -> None:

@@ -10,11 +10,14 @@ import sys
 
 import pytest
 
-#: The registry of main at 947e9be (``available_methods()`` after ``import gym_transfer.experiments``).
+#: The registry of main at 947e9be (``available_methods()`` after ``import gym_transfer.experiments``),
+#: then the learned-mapping methods.
 BUILTIN = [
     "random-uniform", "random-episodes", "trlspi-nearest", "trlspi-simulate",
     "trlspi-simulate-allactions", "trlspi-simulate-allactions-mix50",
     "trlspi-nearest-unique-mix50", "trlspi-simulate-posterior-allactions",
+    # experiments/learned.py: TrLSPI through fit_mapping's other learners
+    "trlspi-gw-nearest", "trlspi-gw-simulate", "trlspi-dynamics-nearest", "trlspi-dynamics-simulate",
 ]
 
 
@@ -64,9 +67,11 @@ def test_every_entry_point_sees_the_builtins_first(first):
 
 def test_builtin_specs():
     from gym_transfer.experiments import get_method
+    from gym_transfer.experiments.learned import LEARNED
     from gym_transfer.experiments.variants import VARIANTS
 
-    assert list(VARIANTS) == BUILTIN[4:]
+    assert list(VARIANTS) == BUILTIN[4:8]
+    assert list(LEARNED) == BUILTIN[8:]
     for name in BUILTIN:
         spec = get_method(name)
         assert spec.name == name and spec.description

@@ -1,0 +1,108 @@
+"""TrLSPI through fit_mapping's other learners in the sweep (gym_transfer/experiments/learned.py)."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import gym_transfer  # noqa: F401
+from gym_transfer import collect_transitions
+from gym_transfer.experiments import SweepConfig, get_method, register_method, run_sweep
+from gym_transfer.experiments import learned as learned_mod
+from gym_transfer.experiments.learned import LEARNED, learned_mapping, learned_method
+from gym_transfer.mapping import fit_mapping
+
+FAST = {"dynamics": {"n_steps": 15, "n_restarts": 2, "screen_steps": 5, "max_candidates": 64, "n_train": 200},
+        "gromov-wasserstein": {"n_subsample": 60, "n_pseudo_inputs": 10, "gp_max_iter": 5, "gw_max_iter": 10}}
+
+
+class _Base:  # what learned_mapping reads of the seed's χ: the samples it was fit on
+    def __init__(self, source, target):
+        self.source_, self.target_ = source, target
+
+
+@pytest.fixture(scope="module")
+def samples():
+    src = collect_transitions(gym.make("gym_transfer/MountainCar-v0"), 300, seed=0, states="uniform")
+    tgt = collect_transitions(gym.make("PoleSwingUp-v0"), 200, seed=1, states="uniform")
+    return src, tgt
+
+
+@pytest.mark.parametrize("learner", ["dynamics", "gromov-wasserstein"])
+def test_learned_mapping_fits_on_the_seeds_samples_once_and_caches(samples, tmp_path, learner, monkeypatch):
+    src, tgt = samples
+
+    class Art:
+        root = Path(tmp_path)
+        meta = {"seeds": {"chi_fit": 7}}
+        mapping = _Base(src, tgt)
+
+    monkeypatch.setattr(learned_mod, "_MEMO", {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chi, t_fit = learned_mapping(Art, learner, FAST[learner])
+        # the same learner on the same samples with the seed's χ fit seed: only the learner differs
+        direct = fit_mapping(src, tgt, method=learner, random_state=7, **FAST[learner])
+    X = src.triplets()[:50]
+    np.testing.assert_allclose(chi.predict(X), direct.predict(X), rtol=1e-10, atol=1e-10)
+    assert learned_mapping(Art, learner, FAST[learner])[0] is chi  # memoised in the process
+    files = sorted(p.name for p in tmp_path.glob(f"mapping_{learner}_*"))
+    assert [f.rsplit(".", 1)[1] for f in files if not f.endswith(".lock")] == ["json", "npz"]
+    meta = json.loads(next(tmp_path.glob(f"mapping_{learner}_*.json")).read_text())
+    assert meta["fit_time_s"] == t_fit > 0 and meta["random_state"] == 7 and meta["options"] == FAST[learner]
+    # a new process (empty memo) loads the fit from disk instead of fitting again
+    monkeypatch.setattr(learned_mod, "_MEMO", {})
+    monkeypatch.setattr(learned_mod, "time", None)  # fitting again would call time.perf_counter
+    again, t_again = learned_mapping(Art, learner, FAST[learner])
+    assert again is not chi and t_again == t_fit
+    np.testing.assert_allclose(again.predict(X), chi.predict(X), rtol=1e-12, atol=1e-12)
+    # other options are another fit, in another file
+    monkeypatch.setattr(learned_mod, "time", __import__("time"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        learned_mapping(Art, learner, {**FAST[learner], "verbose": 0})
+    assert len(list(tmp_path.glob(f"mapping_{learner}_*.npz"))) == 2
+
+
+def test_builtin_learned_methods():
+    assert set(LEARNED) == {"trlspi-gw-nearest", "trlspi-gw-simulate", "trlspi-dynamics-nearest",
+                            "trlspi-dynamics-simulate"}
+    for name, (build, _) in LEARNED.items():
+        spec = get_method(name)
+        assert spec.build is build and spec.kind == "transfer" and spec.needs_artefacts
+        learner = "dynamics" if "dynamics" in name else "gromov-wasserstein"
+        assert dict(spec.params) == {"learner": learner, "mode": name.rsplit("-", 1)[1], "mapping_options": {}}
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    ({"learner": "paper"}, ValueError, "learner"),
+    ({"learner": "dynamic"}, ValueError, "learner"),
+    ({"learner": "dynamics", "mode": "nearst"}, ValueError, "mode"),
+    ({"learner": "dynamics", "mapping_options": {"n_steps": np.int64(3).reshape(1)}}, TypeError, "mapping_options"),
+])
+def test_learned_method_bad_input(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        learned_method(**kwargs)
+
+
+def test_tiny_sweep_with_a_learned_mapping(tmp_path):
+    name = "test-trlspi-dynamics-simulate-fast"
+    register_method(name, learned_method("dynamics", "simulate", FAST["dynamics"]), kind="transfer",
+                    description="fast dynamics learner", overwrite=True)
+    cfg = SweepConfig(grid=(200,), seeds=(0,), methods=("random-uniform", name), n_eval_episodes=2,
+                      max_control_steps=200, n_source=300, n_target=200, sarsa_episodes=10,
+                      mapping_kwargs={"n_atoms": 20, "n_pseudo_inputs": 20, "gp_max_iter": 10, "sc_max_iter": 5})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = run_sweep(cfg, tmp_path, verbose=0)
+    assert res.n_failed == 0, [r["error"] for r in res.rows]
+    row = next(r for r in res.rows if r["method"] == name)
+    meta = json.loads(next((tmp_path / "artefacts" / "seed_0000").glob("mapping_dynamics_*.json")).read_text())
+    paper_chi = json.loads((tmp_path / "artefacts" / "seed_0000" / "meta.json").read_text())["chi_fit_time_s"]
+    assert float(row["chi_fit_time_s"]) == pytest.approx(meta["fit_time_s"]) != pytest.approx(paper_chi)
+    assert json.loads(row["params"])["learner"] == "dynamics" and int(row["n_train"]) == 200
