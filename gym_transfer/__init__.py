@@ -41,7 +41,9 @@ _LAZY = {
     "EvalResult": "gym_transfer.agents",
 }
 
-__all__ = ["Transitions", "collect_transitions", "register_envs", "__version__", *_LAZY]
+# The public API. SparseGP (χ's regressor; public in gym_transfer.mapping), register_envs
+# (called above; public in gym_transfer.envs) and __version__ stay attributes, not part of it.
+__all__ = ["Transitions", "collect_transitions", *(name for name in _LAZY if name != "SparseGP")]
 
 
 def __getattr__(name: str) -> Any:
@@ -53,7 +55,7 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(__all__)
+    return sorted({*globals(), *_LAZY})
 
 
 if TYPE_CHECKING:  # pragma: no cover

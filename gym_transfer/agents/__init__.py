@@ -12,23 +12,24 @@
   ``dynamics`` when it has one.
 """
 
-from gym_transfer.agents._common import ConvergenceWarning, NotFittedError
+from gym_transfer.agents._common import ConvergenceWarning, NotFittedError  # noqa: F401  (home: gym_transfer.exceptions)
 from gym_transfer.agents.basis import Basis, OneHotBasis, PolynomialBasis, RBFBasis, default_basis
 from gym_transfer.agents.evaluation import EvalResult, evaluate
 from gym_transfer.agents.fqi import FQI, TrFQI
 from gym_transfer.agents.lspi import LSPI
 from gym_transfer.agents.sarsa import SarsaLambda
-from gym_transfer.agents.tile_coding import TileCoder
-from gym_transfer.agents.trlspi import TrLSPI, transfer_diagnostics
+from gym_transfer.agents.tile_coding import TileCoder  # noqa: F401  (not public API: SarsaLambda's features)
+from gym_transfer.agents.trlspi import TrLSPI, transfer_diagnostics  # noqa: F401  (the latter: a kept wrapper)
 
+# The public API. ConvergenceWarning and NotFittedError stay importable from here (their
+# home is gym_transfer.exceptions), as do TileCoder and transfer_diagnostics, but are not
+# part of it.
 __all__ = [
     "LSPI",
     "SarsaLambda",
     "TrLSPI",
     "FQI",
     "TrFQI",
-    "transfer_diagnostics",
-    "TileCoder",
     "EvalResult",
     "evaluate",
     "Basis",
@@ -36,6 +37,4 @@ __all__ = [
     "RBFBasis",
     "OneHotBasis",
     "default_basis",
-    "ConvergenceWarning",
-    "NotFittedError",
 ]

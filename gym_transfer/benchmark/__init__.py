@@ -11,17 +11,16 @@
 """
 
 from gym_transfer.benchmark.config import BenchmarkConfig
-from gym_transfer.benchmark.pairs import PAIRS, BenchmarkPair, available_pairs, get_pair, regimes_of
+from gym_transfer.benchmark.pairs import PAIRS, BenchmarkPair, available_pairs, get_pair, regimes_of  # noqa: F401
 from gym_transfer.benchmark.runner import BenchmarkResult, read_results, run_benchmark
 
+# The public API (PAIRS, the registry's dict, and regimes_of stay importable, not part of it).
 __all__ = [
     "BenchmarkConfig",
     "BenchmarkPair",
     "BenchmarkResult",
-    "PAIRS",
     "available_pairs",
     "get_pair",
     "read_results",
-    "regimes_of",
     "run_benchmark",
 ]

@@ -20,8 +20,8 @@
 
 from __future__ import annotations
 
-from gym_transfer.experiments.config import DEFAULT_METHODS, PAPER_GRID, SweepConfig, parse_grid
-from gym_transfer.experiments.diagnostics import training_diagnostics
+from gym_transfer.experiments.config import DEFAULT_METHODS, PAPER_GRID, SweepConfig, parse_grid  # noqa: F401
+from gym_transfer.experiments.diagnostics import training_diagnostics  # noqa: F401  (not public API)
 from gym_transfer.experiments.methods import (
     MethodSpec,
     RunContext,
@@ -32,12 +32,16 @@ from gym_transfer.experiments.methods import (
     register_method,
     trlspi_method,
 )
-from gym_transfer.experiments.pipeline import build_seed_artefacts, fit_mapping, load_seed_artefacts
+from gym_transfer.experiments.pipeline import (  # noqa: F401  (not public API: the sweep's per-seed steps)
+    build_seed_artefacts,
+    fit_mapping,
+    load_seed_artefacts,
+)
 from gym_transfer.experiments.records import COLUMNS, read_rows
 from gym_transfer.experiments.report import plot_results, summarise, write_report
-from gym_transfer.experiments.runs import execute_run
+from gym_transfer.experiments.runs import execute_run  # noqa: F401  (not public API: one run of the sweep)
 from gym_transfer.experiments.stats import bootstrap_ci, paired_bootstrap
-from gym_transfer.experiments.sweep import (
+from gym_transfer.experiments.sweep import (  # noqa: F401
     SweepLockedError,
     SweepResult,
     available_backends,
@@ -46,11 +50,14 @@ from gym_transfer.experiments.sweep import (
 )
 from gym_transfer.experiments.verdicts import conclusion_verdicts
 
+# The public API: configure and run a sweep, register methods, read and report its
+# results. The sweep's own steps (parse_grid, the per-seed artefacts, execute_run,
+# plan_runs, training_diagnostics) stay importable from here and from their modules,
+# but are not part of it.
 __all__ = [
     "SweepConfig",
     "PAPER_GRID",
     "DEFAULT_METHODS",
-    "parse_grid",
     "MethodSpec",
     "RunContext",
     "Trained",
@@ -59,12 +66,7 @@ __all__ = [
     "available_methods",
     "random_method",
     "trlspi_method",
-    "build_seed_artefacts",
-    "load_seed_artefacts",
-    "fit_mapping",
-    "execute_run",
     "run_sweep",
-    "plan_runs",
     "available_backends",
     "SweepResult",
     "SweepLockedError",
@@ -76,5 +78,4 @@ __all__ = [
     "summarise",
     "plot_results",
     "write_report",
-    "training_diagnostics",
 ]
