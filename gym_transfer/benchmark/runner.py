@@ -20,6 +20,7 @@ from typing import Any
 from joblib import delayed
 from tqdm.auto import tqdm
 
+from gym_transfer._io import atomic_write
 from gym_transfer._threads import deterministic_threads
 from gym_transfer._validation import param_error
 from gym_transfer.benchmark.config import BenchmarkConfig
@@ -78,10 +79,9 @@ def _check_config_file(out: Path, config: BenchmarkConfig) -> None:
             )
         if old != config:
             previous.append(old.to_dict())
-    tmp = path.with_name(path.name + ".tmp")
     payload = {"format": _FORMAT, "version": 1, "config": config.to_dict(), "previous": previous}
-    tmp.write_text(json.dumps(payload, indent=2))
-    os.replace(tmp, path)
+    with atomic_write(path, "w") as fh:
+        fh.write(json.dumps(payload, indent=2))
 
 
 def _mapping_task(config: BenchmarkConfig, out: str, pair: str, regime: str, seed: int) -> tuple[tuple[str, str, int], str]:

@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 import gym_transfer
+from gym_transfer._io import atomic_write
 from gym_transfer._threads import deterministic_threads
 from gym_transfer.benchmark.config import LEARNERS, BenchmarkConfig, RunSpec
 from gym_transfer.benchmark.pairs import BenchmarkPair, get_pair, reference_mapping
@@ -183,9 +184,8 @@ def build_mapping(
     fit_time = time.perf_counter() - t0
     path.parent.mkdir(parents=True, exist_ok=True)
     chi.save(path)
-    tmp = meta_path.with_name(meta_path.name + ".tmp")
-    tmp.write_text(json.dumps({"key": config.result_key(), "fit_time_s": fit_time}))
-    os.replace(tmp, meta_path)
+    with atomic_write(meta_path, "w") as fh:
+        fh.write(json.dumps({"key": config.result_key(), "fit_time_s": fit_time}))
     return chi, fit_time
 
 

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from gym_transfer._io import atomic_write
 from gym_transfer.experiments.records import read_rows
 from gym_transfer.experiments.stats import bootstrap_ci
 from gym_transfer.experiments.verdicts import Verdict, conclusion_verdicts
@@ -518,12 +519,10 @@ def write_report(
         raise ValueError(f"No rows to report in {out}.")
     summ = summarise(rows)
     summary_path = out / "summary.csv"
-    tmp = summary_path.with_name(summary_path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with atomic_write(summary_path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(summ[0]))
         writer.writeheader()
         writer.writerows(summ)
-    os.replace(tmp, summary_path)
     if max_control_steps is None:
         max_control_steps = _config_cap(out)
     plot_path = plot_results(rows, out / "fig5.png", max_control_steps=max_control_steps)
@@ -548,9 +547,8 @@ def write_report(
     ]
     markdown = "\n".join(parts)
     table_path = out / "table.md"
-    tmp = table_path.with_name(table_path.name + ".tmp")
-    tmp.write_text(markdown)
-    os.replace(tmp, table_path)
+    with atomic_write(table_path, "w") as fh:
+        fh.write(markdown)
     return ReportFiles(summary_path, plot_path, table_path, markdown)
 
 
