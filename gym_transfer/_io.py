@@ -201,7 +201,7 @@ def resolve_npz(path: str | os.PathLike[str], name: str) -> Path:
 
 def read_npz(
     path: str | os.PathLike[str],
-    fmt: str,
+    fmt: str | tuple[str, ...],
     max_version: int,
     required: tuple[str, ...] = (),
     *,
@@ -213,8 +213,9 @@ def read_npz(
     ----------
     path : path-like
         The file (``.npz`` may be left off).
-    fmt : str
-        The format the caller expects, e.g. ``"gym_transfer.LSPI"``.
+    fmt : str or tuple of str
+        The format the caller expects, e.g. ``"gym_transfer.LSPI"``; or several, the
+        current one first, then older names that the caller still reads.
     max_version : int
         The newest format version the caller understands.
     required : tuple of str
@@ -235,7 +236,8 @@ def read_npz(
         If the file is corrupt or truncated, is not a gym_transfer file, is of another
         format or a newer version, or lacks a required array.
     """
-    name = fmt if name is None else name
+    formats = (fmt,) if isinstance(fmt, str) else tuple(fmt)
+    name = formats[0] if name is None else name
     p = resolve_npz(path, name)
     try:
         with np.load(p, allow_pickle=False) as data:
@@ -244,8 +246,8 @@ def read_npz(
             meta = json.loads(str(data["__meta__"]))
             if not isinstance(meta, dict):
                 raise ValueError("its metadata is not a JSON object")
-            if meta.get("format") != fmt:
-                raise ValueError(f"its format is {meta.get('format')!r}, not {fmt!r}")
+            if meta.get("format") not in formats:
+                raise ValueError(f"its format is {meta.get('format')!r}, not {formats[0]!r}")
             version = meta.get("version")
             if isinstance(version, bool) or not isinstance(version, int) or version < 1:
                 raise ValueError(f"its format version is {version!r}, not an integer >= 1")

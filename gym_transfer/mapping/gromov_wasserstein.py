@@ -264,6 +264,10 @@ class GromovWassersteinMapping(InterTaskMapping):
     >>> chi = fit_mapping(src, tgt, method="gromov-wasserstein", random_state=0)  # doctest: +SKIP
     """
 
+    # its own file format; files saved before it had one carry InterTaskMapping's
+    _FILE_FORMAT = "gym_transfer.GromovWassersteinMapping"
+    _LEGACY_FILE_FORMATS = ("gym_transfer.InterTaskMapping",)
+
     _PARAMS = ("n_subsample", "epsilon", "gw_max_iter", "sinkhorn_iter", "features", "n_pseudo_inputs",
                "gp_max_iter", "gp_multi_output", "device", "verbose")  # type: ignore[assignment]
 

@@ -29,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 from gym_transfer import env_protocol
-from gym_transfer._io import read_npz, write_npz
+from gym_transfer._io import check_array, loading, read_npz, write_npz
 from gym_transfer._validation import (
     check_finite_array,
     check_positive_int,
@@ -639,23 +639,41 @@ class HandCodedMapping:
     def load(cls, path: str | os.PathLike[str]) -> HandCodedMapping:
         """Load a mapping written by :meth:`save` (a learned subclass loads as a HandCodedMapping).
 
+        The file is checked as strictly as the constructor checks its arguments:
+        format and version, every array's presence, dtype (float maps and action
+        values, an integer action map), shape and finiteness, the metadata's keys, and
+        each saved pool whole.
+
         Raises
         ------
         ValueError
-            If the file is corrupt, truncated, foreign or of a newer format version.
+            If the file is corrupt, truncated, foreign, tampered with or of a newer
+            format version (a ``FileFormatError`` naming the path and the reason).
         """
         required = ("state_matrix", "state_offset", "action_map", "source_action_values", "target_action_values")
         meta, arrays = read_npz(path, _FORMAT, _VERSION, required)
-        try:
-            chi = HandCodedMapping(arrays["state_matrix"], arrays["action_map"], source=arrays["source_action_values"],
-                                   target=arrays["target_action_values"], state_offset=arrays["state_offset"],
-                                   name=meta.get("name"))
-            columns: dict[str, dict[str, Any]] = {p: {k: arrays[f"{p}.{k}"] for k in _TRANSITION_KEYS}
-                                                  for p in ("source", "target") if f"{p}.obs" in arrays}
-            pools = {p: Transitions(**c) for p, c in columns.items()}
+        with loading(path, _FORMAT):  # as strict as the constructor: every field checked
+            for key in ("name", "class"):
+                if key not in meta:
+                    raise ValueError(f"its metadata has no {key!r}")
+            if not isinstance(meta["class"], str):
+                raise ValueError(f"its metadata's 'class' is {meta['class']!r}, not a str")
+            src_av = check_array(arrays, "source_action_values", (None,))
+            tgt_av = check_array(arrays, "target_action_values", (None,))
+            G = check_array(arrays, "state_matrix", (None, None))
+            b = check_array(arrays, "state_offset", (G.shape[0],))
+            H = check_array(arrays, "action_map", (src_av.size,), kind="i")
+            chi = HandCodedMapping(G, H, source=src_av, target=tgt_av, state_offset=b, name=meta["name"])
+            pools: dict[str, Transitions] = {}
+            for p in ("source", "target"):
+                present = [k for k in _TRANSITION_KEYS if f"{p}.{k}" in arrays]
+                if present and len(present) < len(_TRANSITION_KEYS):  # a pool is saved whole or not at all
+                    missing = [f"{p}.{k}" for k in _TRANSITION_KEYS if k not in present]
+                    raise ValueError(f"arrays {missing} are missing")
+                if present:
+                    columns: dict[str, Any] = {k: arrays[f"{p}.{k}"] for k in _TRANSITION_KEYS}
+                    pools[p] = Transitions(**columns)
             chi.fit(pools.get("source"), pools.get("target"))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{str(path)!r} is not a valid {_FORMAT} file: {exc}") from exc
         return chi
 
     def __repr__(self) -> str:

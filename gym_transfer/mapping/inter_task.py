@@ -27,7 +27,7 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -183,6 +183,11 @@ class InterTaskMapping(BaseEstimator):
     >>> chi.predict(src.triplets()[:3]).shape                     # doctest: +SKIP
     (3, 9)
     """
+
+    #: The format string of this class's saved files (a subclass saves under its own).
+    _FILE_FORMAT: ClassVar[str] = _FORMAT
+    #: Older format strings :meth:`load` still reads.
+    _LEGACY_FILE_FORMATS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self,
@@ -640,7 +645,7 @@ class InterTaskMapping(BaseEstimator):
         for k in ("source_mean_", "source_scale_", "target_mean_", "target_scale_", "unify_atoms_",
                   "unify_codes_", "atoms_", "source_codes_", "target_codes_", "pairs_"):
             arrays[k] = getattr(self, k)
-        return write_npz(path, _FORMAT, _VERSION, meta, arrays, compressed=True)
+        return write_npz(path, self._FILE_FORMAT, _VERSION, meta, arrays, compressed=True)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], device: str | None = None) -> InterTaskMapping:
@@ -658,8 +663,8 @@ class InterTaskMapping(BaseEstimator):
             If the file is corrupt, truncated, foreign or of a newer format version.
         """
         required = ("pairs_", "atoms_", "gp.pseudo_inputs", "source.obs", "target.obs")
-        meta, arrays = read_npz(path, _FORMAT, _VERSION, required)
-        with loading(path, _FORMAT):  # as strict as fit: every field checked
+        meta, arrays = read_npz(path, (cls._FILE_FORMAT, *cls._LEGACY_FILE_FORMATS), _VERSION, required)
+        with loading(path, cls._FILE_FORMAT):  # as strict as fit: every field checked
             params = dict(meta["params"])
             if device is not None:
                 params["device"] = device
