@@ -13,27 +13,46 @@ state units of each task; nothing here reads the target's true dynamics):
 1. **Forward model of the target** — f̂_t: a ridge regression of the standardised state
    change ``s' − s`` on cubic polynomial features of ``s``, one per target action,
    closed form, fit on the target samples only (:func:`fit_forward_model`).
-2. **Initialisation from GW** — an affine map read off an entropic Gromov–Wasserstein
-   coupling of the two state clouds
-   (:func:`~gym_transfer.mapping.gromov_wasserstein.gw_affine_map`). GW fixes the map up
-   to the symmetries of the source cloud, so the candidates are that map composed with
-   every signed permutation of the source axes (384 in 4-D; a seeded sample of
-   ``max_candidates`` when there are more), each with its best hard action map. They are
-   screened by the training loss below (without the Sinkhorn term) and the best
-   ``n_restarts`` are kept, all but the first perturbed with seeded noise.
-3. **Training** (torch, Adam, all restarts as one batch) of ``G(s) = A s + c``, an
-   inverse ``F(t) = B t + e`` and soft action maps ``P = softmax(logits)`` per source
-   action, on the loss
+2. **Candidates** — an affine map read off an entropic Gromov–Wasserstein coupling of the
+   two state clouds (:func:`~gym_transfer.mapping.gromov_wasserstein.gw_affine_map`)
+   composed with every signed permutation of the source axes (GW fixes the map up to the
+   symmetries of the source cloud), and every axis-aligned signed assignment of the
+   standardised axes (384 + 384 in 4-D; a seeded sample of ``max_candidates`` when there
+   are more). **Screening**: each is refined by ``screen_steps`` Levenberg–Marquardt
+   iterations with its best hard action map on ``screen_batch`` samples and scored by
+   the loss below without Sinkhorn and cycle terms; the best ``n_restarts`` distinct
+   ones are kept, all but the first perturbed with seeded noise. (Standardising each task
+   by its own samples' spread leaves a right candidate at the wrong scales — CartPole's
+   episodes span 0.05–0.7 of PoleSwingUp's uniform box per axis — so only refined
+   candidates can be compared.)
+3. **Training** of ``G(s) = A s + c``, an inverse ``F(t) = B t + e`` and soft action
+   maps ``P = softmax(logits)`` per source action: ``n_steps`` of Adam (all restarts as
+   one batch), then ``polish_iter`` Levenberg–Marquardt iterations per restart with the
+   action map made hard (first-order steps stall on this ill-conditioned least-squares
+   problem), on the loss
 
-   ``w_dynamics · Σ_b P[a, b] ‖(G s' − G s) − f̂_t(G s, b)‖²``  — dynamics consistency,
-   an expectation under the soft action map (linear in ``P``, so it prefers a hard map);
+   ``w_dynamics · Σ_b P[a, b] ‖(G s' − G s) − f̂_t(G s, b)‖² / (the same under random
+   pairing)`` — dynamics consistency, the primary term: an expectation under the soft
+   action map (linear in ``P``, so it prefers a hard map), divided by its value when each
+   mapped step is paired with another sample's prediction (as :func:`assess`'s dynamics
+   score), which makes it blind to a shrinking map: a map collapsed onto a fixed point of
+   the target dynamics (3-D Mountain Car's valley floor, at rest) would score 0 otherwise;
+   ``+ w_support · mean ‖excursion of G s beyond the target samples' bounding box enlarged
+   by support_margin‖²`` — support, not distribution: zero wherever the mapped states lie
+   in the region where f̂_t was fit, however they are distributed there;
+   ``+ w_centre · ‖mean G s − centre of that box‖²`` — a weak centring, which only decides
+   directions the dynamics leave free (PoleSwingUp's dynamics do not see the cart's
+   position, only its changes); the box centre, not the target mean, because a uniform
+   box's centre is known to ~range/n and its mean only to ~std/√n;
    ``+ w_sinkhorn · S_ε(G(source states), target states)`` — a debiased Sinkhorn
-   divergence on seeded minibatches (log-domain, in torch);
-   ``+ w_moments · (‖mean gap‖² + ‖cov gap‖²_F / d_t)`` — first two moments;
-   ``+ w_cycle · (‖F(G s) − s‖² + ‖G(F t) − t‖²)`` — cycle consistency.
+   divergence on seeded minibatches (log-domain, in torch), and ``+ w_moments · (‖mean
+   gap‖² + ‖cov gap‖²_F / d_t)``: distribution matches, off by default (they are right
+   only when both tasks are sampled alike: on CartPole's episodes against PoleSwingUp's
+   uniform box they pull the map away from the true one, measured in
+   ``results/mapping``); ``+ w_cycle · (‖F(G s) − s‖² + ‖G(F t) − t‖²)`` — cycle consistency.
 4. **Selection by the training loss** (never ground truth): each restart is scored with
-   its action map made hard (argmax) on the full training batch, Sinkhorn included with
-   fixed subsamples; the lowest wins. The result is a
+   its hard action map on the full training batch, Sinkhorn (when weighted) on a fixed
+   seeded minibatch; the lowest wins. The result is a
    :class:`~gym_transfer.mapping.hand_coded.HandCodedMapping` in the tasks' original
    units, so ``predict``, ``transfer``, ``inverse_states`` (the exact inverse of the
    affine map) and ``save``/``load`` are shared with it.
@@ -77,6 +96,9 @@ __all__ = [
 ]
 
 _DTYPE = torch.float64
+#: Floor of the random-pairing scale of the dynamics term (the target's one-step changes have
+#: unit variance per dimension in its units, so random pairing of a working map is O(1)).
+_SCALE_FLOOR = 1e-6
 
 
 # ----------------------------------------------------------------- pure maths
@@ -299,30 +321,40 @@ class DynamicsConsistentMapping(HandCodedMapping):
 
     Parameters
     ----------
-    n_restarts : int, default=8
-        Restarts trained together (the best screened candidates).
+    n_restarts : int, default=4
+        Restarts trained together (the best distinct screened candidates).
     max_candidates : int, default=4096
-        Signed permutations screened (all when there are fewer; a seeded sample else).
-    n_steps : int, default=300
-        Adam steps.
+        Signed permutations / assignments screened per family (all when there are fewer;
+        a seeded sample else).
+    n_steps : int, default=200
+        Adam steps (soft action maps).
     learning_rate : float, default=0.02
-    w_dynamics, w_sinkhorn, w_moments, w_cycle : float
-        Loss weights (defaults 1, 0.5, 0.5, 0.1).
+    w_dynamics, w_support, w_centre, w_sinkhorn, w_moments, w_cycle : float
+        Loss weights (defaults 1, 1, 0.01, 0, 0, 0.1; see the module docstring).
+    support_margin : float, default=0.5
+        The target samples' bounding box is enlarged by this fraction of its half-width
+        on each side before mapped states count as outside the support.
     sinkhorn_epsilon : float, default=0.1
         Relative entropic regularisation of the Sinkhorn term (times d_t).
-    sinkhorn_batch : int, default=128
+    sinkhorn_batch : int, default=96
         Samples per task in each Sinkhorn minibatch.
-    sinkhorn_iter : int, default=30
+    sinkhorn_iter : int, default=20
     degree : int, default=3
         Polynomial degree of the forward model f̂_t.
     ridge : float, default=1e-3
         Ridge of f̂_t.
-    n_train : int, default=2000
+    n_train : int, default=1000
         Source transitions used for training (a seeded subsample when there are more).
+    screen_steps : int, default=5
+        Levenberg–Marquardt iterations refining each candidate before it is scored.
+    screen_batch : int, default=128
+        Source samples of the screening.
     gw_subsample : int, default=300
         Samples per task in the initialising GW coupling.
     perturbation : float, default=0.05
         Std of the seeded noise added to the restarts after the first.
+    polish_iter : int, default=30
+        Levenberg–Marquardt iterations per restart after Adam (0: none).
     random_state : None, int or numpy Generator
     verbose : int, default=0
         Unused beyond 0/1 (the fit is short); kept for the common signature.
@@ -338,7 +370,9 @@ class DynamicsConsistentMapping(HandCodedMapping):
     restart_losses_ : ndarray of shape (n_restarts,)
         The same for every restart.
     loss_terms_ : dict of str to float
-        The chosen restart's terms (``dynamics``, ``sinkhorn``, ``moments``, ``cycle``).
+        The chosen restart's terms, unweighted (``dynamics`` — the residual ÷ its
+        random-pairing value, through f̂_t —, ``support``, ``centre``, ``sinkhorn``,
+        ``moments``, ``cycle``).
     screen_losses_ : ndarray of shape (n_candidates,)
         Screening loss of every candidate.
     forward_model_ : ForwardModel
@@ -363,20 +397,23 @@ class DynamicsConsistentMapping(HandCodedMapping):
         n_steps: int = 200,
         learning_rate: float = 0.02,
         w_dynamics: float = 1.0,
-        w_sinkhorn: float = 0.1,
-        w_moments: float = 0.1,
+        w_support: float = 1.0,
+        w_centre: float = 0.01,
+        w_sinkhorn: float = 0.0,
+        w_moments: float = 0.0,
         w_cycle: float = 0.1,
+        support_margin: float = 0.5,
         sinkhorn_epsilon: float = 0.1,
         sinkhorn_batch: int = 96,
         sinkhorn_iter: int = 20,
         degree: int = 3,
         ridge: float = 1e-3,
         n_train: int = 1000,
-        screen_steps: int = 30,
-        screen_batch: int = 256,
-        screen_keep: int = 64,
+        screen_steps: int = 5,
+        screen_batch: int = 128,
         gw_subsample: int = 300,
         perturbation: float = 0.05,
+        polish_iter: int = 30,
         random_state: int | np.random.Generator | None = None,
         verbose: int = 0,
     ) -> None:
@@ -385,6 +422,9 @@ class DynamicsConsistentMapping(HandCodedMapping):
         self.n_steps = n_steps
         self.learning_rate = learning_rate
         self.w_dynamics = w_dynamics
+        self.w_support = w_support
+        self.w_centre = w_centre
+        self.support_margin = support_margin
         self.w_sinkhorn = w_sinkhorn
         self.w_moments = w_moments
         self.w_cycle = w_cycle
@@ -396,9 +436,9 @@ class DynamicsConsistentMapping(HandCodedMapping):
         self.n_train = n_train
         self.screen_steps = screen_steps
         self.screen_batch = screen_batch
-        self.screen_keep = screen_keep
         self.gw_subsample = gw_subsample
         self.perturbation = perturbation
+        self.polish_iter = polish_iter
         self.random_state = random_state
         self.verbose = verbose
         self.name = "dynamics"
@@ -408,14 +448,16 @@ class DynamicsConsistentMapping(HandCodedMapping):
         owner = "DynamicsConsistentMapping"
         check_positive_int(self.screen_steps, "screen_steps", owner, minimum=0)
         check_positive_int(self.screen_batch, "screen_batch", owner, minimum=2)
-        for p in ("n_restarts", "max_candidates", "screen_keep", "sinkhorn_batch", "sinkhorn_iter", "degree"):
+        for p in ("n_restarts", "max_candidates", "sinkhorn_batch", "sinkhorn_iter", "degree"):
             check_positive_int(getattr(self, p), p, owner)
         check_positive_int(self.n_train, "n_train", owner, minimum=2)
         check_positive_int(self.gw_subsample, "gw_subsample", owner, minimum=2)
         check_positive_int(self.n_steps, "n_steps", owner, minimum=0)
+        check_positive_int(self.polish_iter, "polish_iter", owner, minimum=0)
         for p in ("learning_rate", "sinkhorn_epsilon", "ridge"):
             check_in_range(getattr(self, p), p, owner, 0.0, math.inf, low_closed=False, high_closed=False)
-        for p in ("w_dynamics", "w_sinkhorn", "w_moments", "w_cycle", "perturbation"):
+        for p in ("w_dynamics", "w_support", "w_centre", "w_sinkhorn", "w_moments", "w_cycle", "perturbation",
+                  "support_margin"):
             check_in_range(getattr(self, p), p, owner, 0.0, math.inf, high_closed=False)
 
     def _check_fitted(self, method: str) -> None:
@@ -479,22 +521,28 @@ class DynamicsConsistentMapping(HandCodedMapping):
 
         t0 = time.perf_counter()
         tg = torch.Generator().manual_seed(int(rng.integers(2**63 - 1)))
-        data = _Batch(Zs, a_s, Zs_next, Zt, fm, n_as, n_at)
+        margin = float(self.support_margin)
+        data = _Batch(Zs, a_s, Zs_next, Zt, fm, n_as, n_at, margin)
         sub = np.sort(rng.choice(len(Zs), size=min(int(self.screen_batch), len(Zs)), replace=False))
-        small = _Batch(Zs[sub], a_s[sub], Zs_next[sub], Zt, fm, n_as, n_at)
-        # Two stages: every candidate scored as it is, then the best screen_keep refined
-        # briefly and scored again (a mis-scaled candidate of the right structure needs the
-        # refinement to show it; refining all of them would cost ten times more).
-        with torch.no_grad():
-            raw = np.concatenate([small.hard_loss(torch.as_tensor(A_cand[i:i + 256]),
-                                                  torch.as_tensor(b0)[None].expand(len(A_cand[i:i + 256]), -1),
-                                                  self)[0].numpy() for i in range(0, len(A_cand), 256)])
-        A_cand = A_cand[np.argsort(raw, kind="stable")[: int(self.screen_keep)]]
+        small = _Batch(Zs[sub], a_s[sub], Zs_next[sub], Zt, fm, n_as, n_at, margin)
+        # Every candidate refined briefly by Levenberg–Marquardt (hard action maps) and
+        # scored: a candidate of the right structure but the wrong scales (standardising
+        # each task by its own samples' spread puts CartPole's episodes at 0.05-0.7 of
+        # PoleSwingUp's uniform box) scores no better than a wrong one before refinement.
         parts = [small.screen(A_cand[i:i + 128], b0, self) for i in range(0, len(A_cand), 128)]
         scores = np.concatenate([p[0] for p in parts])
         hard = np.concatenate([p[1] for p in parts])
         A_ref, c_ref = np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts])
-        order = np.argsort(scores, kind="stable")[: int(self.n_restarts)]
+        # the best n_restarts distinct refined candidates (many converge to one solution)
+        chosen: list[int] = []
+        for i in np.argsort(scores, kind="stable"):
+            if not np.isfinite(scores[i]):
+                break
+            if all(np.abs(A_ref[i] - A_ref[j]).max() > 1e-2 or not np.array_equal(hard[i], hard[j]) for j in chosen):
+                chosen.append(int(i))
+            if len(chosen) == int(self.n_restarts):
+                break
+        order = np.asarray(chosen if chosen else [0], dtype=np.int64)
         times["screen"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -516,16 +564,35 @@ class DynamicsConsistentMapping(HandCodedMapping):
             opt.step()
         times["train"] = time.perf_counter() - t0
 
+        # Polish: each restart with its action map made hard, by Levenberg–Marquardt on the
+        # loss's least-squares terms (all but Sinkhorn). Adam's steps of ~learning_rate stall
+        # on this ill-conditioned problem: measured on CartPole → PoleSwingUp, 1,000 L-BFGS
+        # iterations still left a dynamics loss 60× the reference's.
         t0 = time.perf_counter()
+        A, c, B, e = (t.detach() for t in (A, c, B, e))
         with torch.no_grad():
             H = logits.argmax(dim=-1)
+        if int(self.polish_iter) > 0:
+            k = d_t * d_s
+            th = torch.cat([A.reshape(R, -1), c, B.reshape(R, -1), e], dim=1)
+            th = data.levenberg_marquardt(th, H, self, (d_t, d_s), int(self.polish_iter))
+            A, c = th[:, :k].reshape(R, d_t, d_s), th[:, k:k + d_t]
+            B, e = th[:, k + d_t:2 * k + d_t].reshape(R, d_s, d_t), th[:, 2 * k + d_t:]
+        with torch.no_grad():
+            # the dynamics term decomposes over source actions: re-pick each one's best target action
+            H = data.hard_loss(A, c, self)[1]
+        times["polish"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        select_seed = int(rng.integers(2**63 - 1))
+        with torch.no_grad():
             P_hard = torch.nn.functional.one_hot(H, n_at).to(_DTYPE)
-            final, terms = data.loss(A, c, B, e, P_hard, self, torch.Generator().manual_seed(0))
+            final, terms = data.loss(A, c, B, e, P_hard, self, torch.Generator().manual_seed(select_seed))
         best = int(torch.argmin(final).item())
         times["select"] = time.perf_counter() - t0
         times["total"] = sum(times.values())
 
-        A_b, c_b = A.detach()[best].numpy(), c.detach()[best].numpy()
+        A_b, c_b = A[best].numpy(), c[best].numpy()
         # Back to original units: t = σ_t ⊙ (A (s − μ_s)/σ_s + c) + μ_t.
         G = (t_sc.scale[:, None] * A_b) / s_sc.scale[None, :]
         off = t_sc.scale * (c_b - A_b @ (s_sc.mean / s_sc.scale)) + t_sc.mean
@@ -599,10 +666,10 @@ class _Batch:
     """The training data as tensors and the loss of a batch of restarts."""
 
     def __init__(self, Zs: np.ndarray, a_s: np.ndarray, Zs_next: np.ndarray, Zt: np.ndarray, fm: ForwardModel,
-                 n_as: int, n_at: int) -> None:
+                 n_as: int, n_at: int, support_margin: float = 0.5) -> None:
         self.z = torch.as_tensor(Zs, dtype=_DTYPE)
         self.dz = torch.as_tensor(Zs_next - Zs, dtype=_DTYPE)
-        self.a = torch.as_tensor(a_s, dtype=torch.int64)
+        self.a = torch.as_tensor(np.array(a_s, dtype=np.int64))
         self.zt = torch.as_tensor(Zt, dtype=_DTYPE)
         self.W = torch.as_tensor(fm.weights, dtype=_DTYPE)  # (n_at, k, d_t)
         self.dscale = torch.as_tensor(fm.delta_scale, dtype=_DTYPE)
@@ -610,26 +677,85 @@ class _Batch:
         self.n_as, self.n_at = n_as, n_at
         self.mu_t = self.zt.mean(0)
         self.cov_t = torch.cov(self.zt.T).reshape(Zt.shape[1], Zt.shape[1])
+        # The target samples' support: the centre and half-widths of their bounding box,
+        # enlarged by the margin (where f̂_t is trusted). The centre of a uniform box is
+        # known to ~range/n, its mean only to ~std/√n.
+        lo, hi = Zt.min(axis=0), Zt.max(axis=0)
+        self.centre_t = torch.as_tensor((lo + hi) / 2, dtype=_DTYPE)
+        self.half_t = torch.as_tensor((hi - lo) / 2 * (1.0 + support_margin), dtype=_DTYPE)
 
-    def residuals(self, A: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        """Dynamics residual per restart, sample and target action: (R, n, n_at)."""
-        zt = self.z @ A.transpose(1, 2) + c[:, None, :]  # (R, n, d_t)
+    def mapped(self, A: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """Mapped source states per restart: (R, n, d_t)."""
+        return self.z @ A.transpose(1, 2) + c[:, None, :]
+
+    def residuals(self, A: torch.Tensor, c: torch.Tensor, P: torch.Tensor | None = None
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Dynamics residual per restart, sample and target action, and its random-pairing scale.
+
+        Parameters
+        ----------
+        A, c : tensors of shape (R, d_t, d_s) and (R, d_t)
+        P : tensor of shape (R, n_as, n_at), optional
+            The (soft) action map of the scale; default each source action's target
+            action of least summed residual.
+
+        Returns
+        -------
+        res : tensor of shape (R, n, n_at)
+            Mean squared residual over the state dimensions, in units of f̂_t's step scale.
+        scale : tensor of shape (R,)
+            The same residual averaged over every pairing of a mapped step with another
+            sample's predicted step (under ``P``): random pairing, as in :func:`assess`'s
+            dynamics score. Dividing by it makes the term blind to a shrinking of the map:
+            a map that collapses onto a fixed point of the target's dynamics (the valley
+            floor of 3-D Mountain Car, at rest) has a zero residual but a zero scale too.
+        """
+        zt = self.mapped(A, c)  # (R, n, d_t)
         mapped = (self.dz @ A.transpose(1, 2)) / self.dscale  # (R, n, d_t)
         Phi = poly_features(zt, self.degree)  # (R, n, k)
         pred = torch.einsum("rnk,bkd->rnbd", Phi, self.W)  # (R, n, n_at, d_t)
-        return ((mapped[:, :, None, :] - pred) ** 2).mean(-1)
+        res = ((mapped[:, :, None, :] - pred) ** 2).mean(-1)
+        if P is None:
+            onehot = torch.nn.functional.one_hot(self.a, self.n_as).to(_DTYPE)
+            per = torch.einsum("rnb,na->rab", res, onehot)
+            P = torch.nn.functional.one_hot(per.argmin(-1), self.n_at).to(_DTYPE)
+        w = P[:, self.a, :]  # (R, n, n_at)
+        # E_ij |m_j − p_i|² = E|m|² + E_i Σ_b w_ib |p_ib|² − 2 E[m]·E_i[Σ_b w_ib p_ib], per dimension
+        e_pp = (w[..., None] * pred ** 2).sum(2).mean(1)  # (R, d_t)
+        e_p = (w[..., None] * pred).sum(2).mean(1)
+        scale = ((mapped ** 2).mean(1) + e_pp - 2 * mapped.mean(1) * e_p).mean(-1)
+        return res, scale.clamp_min(_SCALE_FLOOR)
 
     def moments(self, A: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        zt = self.z @ A.transpose(1, 2) + c[:, None, :]
+        zt = self.mapped(A, c)
         mu = zt.mean(1)
         zc = zt - mu[:, None, :]
         cov = zc.transpose(1, 2) @ zc / (zt.shape[1] - 1)
         d = zt.shape[-1]
         return ((mu - self.mu_t) ** 2).sum(-1) + ((cov - self.cov_t) ** 2).sum((1, 2)) / d
 
+    def support(self, A: torch.Tensor, c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Support and centring terms per restart, each (R,).
+
+        ``support``: mean squared excursion of the mapped source states beyond the
+        target's (enlarged) bounding box — zero inside, whatever the distribution there;
+        ``centre``: squared distance of the mapped source mean to the box's centre.
+        """
+        zt = self.mapped(A, c)
+        out = torch.relu((zt - self.centre_t).abs() - self.half_t)
+        return (out ** 2).sum(-1).mean(-1), ((zt.mean(1) - self.centre_t) ** 2).sum(-1)
+
+    def prior(self, A: torch.Tensor, c: torch.Tensor, m: DynamicsConsistentMapping) -> torch.Tensor:
+        """The weighted support, centring and moment terms (R,) (no Sinkhorn, no cycle)."""
+        sup, cen = self.support(A, c)
+        total = m.w_support * sup + m.w_centre * cen
+        if m.w_moments > 0:
+            total = total + m.w_moments * self.moments(A, c)
+        return total
+
     def hard_loss(self, A: torch.Tensor, c: torch.Tensor, m: DynamicsConsistentMapping
                   ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Dynamics + moments loss of each candidate with its best hard action map.
+        """Dynamics + support, centring and moments loss of each candidate with its best hard action map.
 
         The dynamics term decomposes over source actions, so the best hard map takes,
         for each source action, the target action of least summed residual.
@@ -639,15 +765,15 @@ class _Batch:
         loss : tensor of shape (R,)
         H : tensor of shape (R, n_as), int
         """
-        res = self.residuals(A, c)  # (R, n, n_at)
+        res, scale = self.residuals(A, c)  # (R, n, n_at), (R,) under the best hard map
         onehot = torch.nn.functional.one_hot(self.a, self.n_as).to(_DTYPE)  # (n, n_as)
         per = torch.einsum("rnb,na->rab", res, onehot) / self.z.shape[0]  # summed over the samples of a
         best = per.min(-1)
-        return m.w_dynamics * best.values.sum(-1) + m.w_moments * self.moments(A, c), best.indices
+        return m.w_dynamics * best.values.sum(-1) / scale + self.prior(A, c, m), best.indices
 
     def screen(self, A0: np.ndarray, c0: np.ndarray, m: DynamicsConsistentMapping
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Refine every candidate briefly (hard action maps, no Sinkhorn) and score it.
+        """Refine every candidate briefly (Levenberg–Marquardt, hard action maps, no Sinkhorn) and score it.
 
         Parameters
         ----------
@@ -662,27 +788,174 @@ class _Batch:
         A, c : ndarray of shape (K, d_t, d_s) and (K, d_t)
             The refined candidates.
         """
-        A = torch.tensor(A0, dtype=_DTYPE, requires_grad=True)
-        c = torch.tensor(np.tile(c0, (A0.shape[0], 1)), dtype=_DTYPE, requires_grad=True)
-        opt = torch.optim.Adam([A, c], lr=float(m.learning_rate))
-        for _ in range(int(m.screen_steps)):
-            opt.zero_grad()
-            loss, _ = self.hard_loss(A, c, m)
-            loss.sum().backward()
-            opt.step()
+        K, d_t, d_s = A0.shape
+        A, c = torch.as_tensor(A0, dtype=_DTYPE), torch.as_tensor(np.tile(c0, (K, 1)), dtype=_DTYPE)
+        with torch.no_grad():
+            H = self.hard_loss(A, c, m)[1]
+        theta = torch.cat([A.reshape(K, -1), c], dim=1)
+        theta = self.levenberg_marquardt(theta, H, m, (d_t, d_s), int(m.screen_steps), cycle=False)
+        A, c = theta[:, :d_t * d_s].reshape(K, d_t, d_s), theta[:, d_t * d_s:]
         with torch.no_grad():
             loss, H = self.hard_loss(A, c, m)
         return loss.numpy(), H.numpy().astype(np.int64), A.detach().numpy(), c.detach().numpy()
+
+    def residual_vector(self, theta: torch.Tensor, H: torch.Tensor, m: DynamicsConsistentMapping,
+                        shapes: tuple[int, int], cycle: bool = True, jacobian: bool = False
+                        ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The loss of a batch of restarts with hard action maps, as residual vectors.
+
+        ``(r ** 2).sum(-1)`` equals :meth:`loss`'s total for ``P = one_hot(H)`` without
+        the Sinkhorn term (not a sum of squares), and without the cycle term when
+        ``cycle`` is False.
+
+        Parameters
+        ----------
+        theta : tensor of shape (K, p)
+            ``A`` (d_t, d_s), ``c`` (d_t,) and, with ``cycle``, ``B`` (d_s, d_t), ``e``
+            (d_s,), each flattened row-major, in that order: ``p = 2 d_t d_s + d_t + d_s``,
+            or ``d_t d_s + d_t`` without.
+        H : tensor of shape (K, n_as), int
+        shapes : (d_t, d_s)
+        cycle : bool, default=True
+        jacobian : bool, default=False
+            Also return ``∂r/∂θ``, assembled by the chain rule from the forward model's
+            input Jacobian (d_t forward-mode passes, not p).
+
+        Returns
+        -------
+        r : tensor of shape (K, M)
+        J : tensor of shape (K, M, p) or None
+        """
+        T, S = shapes
+        K, k = theta.shape[0], T * S
+        A, c = theta[:, :k].reshape(K, T, S), theta[:, k:k + T]
+        z, dz, n = self.z, self.dz, self.z.shape[0]
+        zt = z @ A.transpose(1, 2) + c[:, None, :]  # (K, n, T)
+        Wsel = self.W[H[:, self.a]]  # (K, n, n_feat, T)
+
+        def pred_fn(x: torch.Tensor) -> torch.Tensor:
+            return torch.einsum("Knf,Knfd->Knd", poly_features(x, self.degree), Wsel)
+
+        pred = pred_fn(zt)
+        ms = (dz @ A.transpose(1, 2)) / self.dscale
+        # the random-pairing scale of the dynamics term (see residuals), held fixed in the
+        # Jacobian (a Gauss–Newton approximation; Levenberg–Marquardt accepts a step only
+        # if the exact loss falls)
+        scale = ((ms ** 2).mean(1) + (pred ** 2).mean(1) - 2 * ms.mean(1) * pred.mean(1)).mean(-1).clamp_min(_SCALE_FLOOR)
+        s_dyn = torch.sqrt(m.w_dynamics / (n * T) / scale)  # (K,)
+        s_sup, s_cen = math.sqrt(m.w_support / n), math.sqrt(m.w_centre)
+        dev = zt - self.centre_t
+        r_parts = [s_dyn[:, None] * (ms - pred).reshape(K, -1),
+                   s_sup * torch.relu(dev.abs() - self.half_t).reshape(K, -1),
+                   s_cen * (zt.mean(1) - self.centre_t)]
+        if m.w_moments > 0:
+            zc = zt - zt.mean(1, keepdim=True)
+            cov = zc.transpose(1, 2) @ zc / (n - 1)
+            r_parts += [math.sqrt(m.w_moments) * (zt.mean(1) - self.mu_t),
+                        math.sqrt(m.w_moments / T) * (cov - self.cov_t).reshape(K, -1)]
+        if cycle:
+            B, e = theta[:, k + T:2 * k + T].reshape(K, S, T), theta[:, 2 * k + T:]
+            u = self.zt @ B.transpose(1, 2) + e[:, None, :]  # (K, m, S)
+            nt = self.zt.shape[0]
+            s_b, s_f = math.sqrt(m.w_cycle / n), math.sqrt(m.w_cycle / nt)
+            r_parts += [s_b * (zt @ B.transpose(1, 2) + e[:, None, :] - z).reshape(K, -1),
+                        s_f * (u @ A.transpose(1, 2) + c[:, None, :] - self.zt).reshape(K, -1)]
+        r = torch.cat(r_parts, dim=1)
+        if not jacobian:
+            return r, None
+        if m.w_moments > 0:  # the moments' Jacobian by forward-mode autograd (an option, not the default)
+            J = torch.func.vmap(torch.func.jacfwd(
+                lambda t, h: self.residual_vector(t[None], h[None], m, shapes, cycle)[0][0]))(theta, H)
+            return r, J
+        eyeT = torch.eye(T, dtype=_DTYPE)
+        # M[K, n, o, i] = ∂ pred_o / ∂ zt_i
+        M = torch.stack([torch.func.jvp(pred_fn, (zt,), (eyeT[i].expand_as(zt),))[1] for i in range(T)], dim=-1)
+        zero_Be = [] if not cycle else [torch.zeros(K, n, T, S * T + S, dtype=_DTYPE)]
+        # dynamics rows (n, o): ∂/∂A_ij = δ_oi dz_j / dscale_o − M_oi z_j; ∂/∂c_i = −M_oi
+        JA = (eyeT / self.dscale[:, None])[None, None, :, :, None] * dz[None, :, None, None, :] \
+            - M[..., None] * z[None, :, None, None, :]
+        J_dyn = s_dyn.detach()[:, None, None] * torch.cat([JA.reshape(K, n, T, k), -M] + zero_Be,
+                                                          dim=-1).reshape(K, n * T, -1)
+        # support rows (n, o): active where outside the box, with the sign of the excursion
+        act = torch.sign(dev) * (dev.abs() > self.half_t)  # (K, n, T)
+        JA = act[..., None, None] * eyeT[None, None, :, :, None] * z[None, :, None, None, :]
+        J_sup = s_sup * torch.cat([JA.reshape(K, n, T, k), act[..., None] * eyeT] + zero_Be,
+                                  dim=-1).reshape(K, n * T, -1)
+        # centre rows (o): ∂/∂A_ij = δ_oi mean(z)_j; ∂/∂c_i = δ_oi
+        JA = (eyeT[:, :, None] * z.mean(0)[None, None, :]).reshape(T, k)
+        J_cen = s_cen * torch.cat([JA, eyeT] + ([torch.zeros(T, S * T + S, dtype=_DTYPE)] if cycle else []),
+                                  dim=-1).expand(K, T, -1)
+        J_parts = [J_dyn, J_sup, J_cen]
+        if cycle:
+            eyeS = torch.eye(S, dtype=_DTYPE)
+            # back rows (n, q): ∂/∂A_ij = B_qi z_j; ∂/∂c_i = B_qi; ∂/∂B_q'i' = δ_qq' zt_i'; ∂/∂e_q' = δ_qq'
+            JA = (B[:, None, :, :, None] * z[None, :, None, None, :]).reshape(K, n, S, k)
+            Jc = B[:, None].expand(K, n, S, T)
+            JB = (eyeS[None, None, :, :, None] * zt[:, :, None, None, :]).reshape(K, n, S, S * T)
+            Je = eyeS.expand(K, n, S, S)
+            J_back = s_b * torch.cat([JA, Jc, JB, Je], dim=-1).reshape(K, n * S, -1)
+            # fwd rows (m, o): ∂/∂A_ij = δ_oi u_j; ∂/∂c_i = δ_oi; ∂/∂B_qi' = A_oq Zt_i'; ∂/∂e_q = A_oq
+            nt = self.zt.shape[0]
+            JA = (eyeT[None, None, :, :, None] * u[:, :, None, None, :]).reshape(K, nt, T, k)
+            Jc = eyeT.expand(K, nt, T, T)
+            JB = (A[:, None, :, :, None] * self.zt[None, :, None, None, :]).reshape(K, nt, T, S * T)
+            Je = A[:, None].expand(K, nt, T, S)
+            J_parts += [J_back, s_f * torch.cat([JA, Jc, JB, Je], dim=-1).reshape(K, nt * T, -1)]
+        return r, torch.cat(J_parts, dim=1)
+
+    def levenberg_marquardt(self, theta: torch.Tensor, H: torch.Tensor, m: DynamicsConsistentMapping,
+                            shapes: tuple[int, int], n_iter: int, cycle: bool = True) -> torch.Tensor:
+        """Minimise :meth:`residual_vector` of a batch of restarts (Levenberg–Marquardt).
+
+        The least-squares problem is badly conditioned (a variable the dynamics see only
+        through a small step, such as the cart's position, moves the loss little), which
+        stalls first-order steps; the damped Gauss–Newton step (Marquardt's diagonal
+        scaling, one trial per iteration and restart: accepted and the damping divided by
+        3 if it lowers the loss, else the damping times 4) solves it in tens of iterations.
+
+        Parameters
+        ----------
+        theta : tensor of shape (K, p)
+        H : tensor of shape (K, n_as), int
+        n_iter : int
+
+        Returns
+        -------
+        tensor of shape (K, p)
+        """
+        r, J = self.residual_vector(theta, H, m, shapes, cycle, jacobian=True)
+        cost = (r * r).sum(-1)
+        lam = torch.full_like(cost, 1e-3)
+        eye = torch.eye(theta.shape[1], dtype=_DTYPE)
+        for _ in range(n_iter):
+            assert J is not None
+            g = (J * r[:, :, None]).sum(1)
+            JTJ = J.transpose(1, 2) @ J
+            D = torch.diag_embed(torch.diagonal(JTJ, dim1=1, dim2=2).clamp_min(1e-12))
+            step = torch.linalg.solve(JTJ + lam[:, None, None] * D + 1e-15 * eye, -g)
+            r_new, J_new = self.residual_vector(theta + step, H, m, shapes, cycle, jacobian=True)
+            cost_new = (r_new * r_new).sum(-1)
+            ok = cost_new < cost
+            assert J_new is not None
+            theta = torch.where(ok[:, None], theta + step, theta)
+            r = torch.where(ok[:, None], r_new, r)
+            J = torch.where(ok[:, None, None], J_new, J)
+            cost = torch.where(ok, cost_new, cost)
+            lam = torch.where(ok, (lam / 3.0).clamp_min(1e-12), lam * 4.0)
+            if bool((lam > 1e12).all()):
+                break
+        return theta
 
     def loss(self, A: torch.Tensor, c: torch.Tensor, B: torch.Tensor, e: torch.Tensor, P: torch.Tensor,
              m: DynamicsConsistentMapping, gen: torch.Generator) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Total training loss per restart (R,) and its terms."""
         R = A.shape[0]
-        res = self.residuals(A, c)
+        res, scale = self.residuals(A, c, P)
         w = P[:, self.a, :]  # (R, n, n_at): the soft action map at each sample's source action
-        dyn = (w * res).sum(-1).mean(-1)
-        mom = self.moments(A, c)
-        zt = self.z @ A.transpose(1, 2) + c[:, None, :]
+        dyn = (w * res).sum(-1).mean(-1) / scale
+        mom = self.moments(A, c) if m.w_moments > 0 else torch.zeros(R, dtype=_DTYPE)
+        sup, cen = self.support(A, c)
+        zt = self.mapped(A, c)
         back = zt @ B.transpose(1, 2) + e[:, None, :]
         fwd = (self.zt @ B.transpose(1, 2) + e[:, None, :]) @ A.transpose(1, 2) + c[:, None, :]
         cyc = ((back - self.z) ** 2).sum(-1).mean(-1) + ((fwd - self.zt) ** 2).sum(-1).mean(-1)
@@ -698,6 +971,7 @@ class _Batch:
             sink = sinkhorn_loss(X, Y, eps, it) - 0.5 * sinkhorn_loss(X, X.detach(), eps, it)
         else:
             sink = torch.zeros(R, dtype=_DTYPE)
-        total = m.w_dynamics * dyn + m.w_sinkhorn * sink + m.w_moments * mom + m.w_cycle * cyc
-        return total, {"dynamics": dyn.detach(), "sinkhorn": sink.detach(), "moments": mom.detach(),
-                       "cycle": cyc.detach()}
+        total = (m.w_dynamics * dyn + m.w_support * sup + m.w_centre * cen + m.w_sinkhorn * sink
+                 + m.w_moments * mom + m.w_cycle * cyc)
+        return total, {"dynamics": dyn.detach(), "support": sup.detach(), "centre": cen.detach(),
+                       "sinkhorn": sink.detach(), "moments": mom.detach(), "cycle": cyc.detach()}

@@ -27,7 +27,7 @@ from gym_transfer.pairs import get_pair
 
 TINY_PAPER = dict(n_atoms=8, n_pseudo_inputs=10, gp_max_iter=5, sc_max_iter=2)
 TINY_GW = dict(n_subsample=60, gw_max_iter=10, n_pseudo_inputs=10, gp_max_iter=5)
-TINY_DYN = dict(n_restarts=2, n_steps=10, screen_steps=5, screen_keep=8, gw_subsample=60, n_train=200)
+TINY_DYN = dict(n_restarts=2, n_steps=10, screen_steps=2, max_candidates=16, polish_iter=3, gw_subsample=60, n_train=200)
 
 
 @pytest.fixture(scope="module")
@@ -206,7 +206,7 @@ def test_dynamics_same_seed_same_mapping(psu_pair: tuple[Transitions, Transition
 
 def test_dynamics_result_saves_and_transfers(psu_pair: tuple[Transitions, Transitions], tmp_path) -> None:
     chi = fit_mapping(*psu_pair, method="dynamics", random_state=0, **TINY_DYN)
-    assert set(chi.loss_terms_) == {"dynamics", "sinkhorn", "moments", "cycle"}
+    assert set(chi.loss_terms_) == {"dynamics", "support", "centre", "sinkhorn", "moments", "cycle"}
     assert chi.loss_ == pytest.approx(chi.restart_losses_.min())
     back = HandCodedMapping.load(chi.save(tmp_path / "dyn"))
     np.testing.assert_array_equal(back.state_matrix_, chi.state_matrix_)
@@ -231,3 +231,68 @@ def test_dynamics_errors(psu_pair: tuple[Transitions, Transitions]) -> None:
     with pytest.raises(ValueError, match="no transition with action 1"):
         DynamicsConsistentMapping(**TINY_DYN).fit(src, one_action)
     assert repr(DynamicsConsistentMapping()) == "DynamicsConsistentMapping(unfitted)"
+
+
+def test_dynamics_recovers_cartpole_to_poleswingup() -> None:
+    # Pair (c): CartPole-v1 random-policy episodes (x std 0.1 m) against PoleSwingUp's
+    # uniform box (x std 1.7 m): the true map in standardised units has scales 0.05-0.7, so
+    # a distribution match fights the dynamics (the previous learner: min R² −0.63 on
+    # average over 10 seeds at full size). 1,000 + 800 samples. Measured (seeds 0-3): min
+    # R² 0.92-0.99 (the cart position, whose offset the dynamics leave free, is the worst),
+    # 0.993 for this seed; the other three dimensions ≥ 0.99.
+    pair = get_pair("cartpole-to-psu")
+    src, tgt = pair.collect(1, n_source=1000, n_target=800)
+    chi = fit_mapping(src, tgt, method="dynamics", random_state=1, n_train=500)
+    r2 = _r2_best_over_symmetries(chi, "cartpole-to-psu", 99)
+    assert r2.min() > 0.95 and np.sort(r2)[1] > 0.99, r2
+    assert chi.loss_terms_["dynamics"] < 1e-4  # consistent: random pairing scores 1
+
+
+def test_levenberg_marquardt_jacobian_is_the_autograd_one() -> None:
+    # The analytic Jacobian of the least-squares residuals (dynamics, support, centring,
+    # cycle) against forward-mode autograd, on a 2-D -> 4-D pair with the support active.
+    from gym_transfer.mapping.dynamics_consistent import _Batch
+
+    rng = np.random.default_rng(0)
+    Zt = rng.uniform(-1, 1, (120, 4))
+    at = rng.integers(0, 3, 120)
+    fm = fit_forward_model(Zt, at, Zt + 0.1 * np.tanh(Zt[:, ::-1]) + 0.05 * at[:, None], 3)
+    Zs = rng.normal(size=(50, 2))
+    data = _Batch(Zs, rng.integers(0, 2, 50), Zs + 0.1 * rng.normal(size=(50, 2)), Zt, fm, 2, 3, -0.5)
+    m = DynamicsConsistentMapping(w_centre=0.3, w_cycle=0.2, w_support=2.0)
+    for cycle in (False, True):
+        p = 2 * 8 + 4 + 2 if cycle else 8 + 4
+        theta = torch.as_tensor(rng.normal(size=(3, p)))
+        H = torch.as_tensor(rng.integers(0, 3, (3, 2)))
+        r, J = data.residual_vector(theta, H, m, (4, 2), cycle, jacobian=True)
+
+        def one(t: torch.Tensor, h: torch.Tensor, cycle: bool = cycle) -> torch.Tensor:
+            return data.residual_vector(t[None], h[None], m, (4, 2), cycle)[0][0]
+
+        # Rows after the dynamics ones: exactly autograd's. The dynamics rows carry the
+        # random-pairing scale, held fixed in J (Gauss–Newton): they must be that scale
+        # times autograd's Jacobian of the unscaled residual.
+        J_auto = torch.func.vmap(torch.func.jacfwd(one))(theta, H)
+        n_dyn = 50 * 4
+        assert torch.allclose(J[:, n_dyn:], J_auto[:, n_dyn:], atol=1e-12)
+
+        def unscaled(t: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+            A, c = t[:8].reshape(4, 2), t[8:12]
+            zt = data.z @ A.T + c
+            pred = torch.einsum("nk,nkd->nd", poly_features(zt, 3), data.W[h[data.a]])
+            return ((data.dz @ A.T) / data.dscale - pred).flatten()
+
+        U = torch.func.vmap(unscaled)(theta, H)
+        scale = r[:, :n_dyn] / U
+        assert torch.allclose(scale, scale[:, :1].expand_as(scale), rtol=1e-10)
+        J_dyn_auto = scale[:, :1, None] * torch.func.vmap(torch.func.jacfwd(unscaled))(theta, H)
+        assert torch.allclose(J[:, :n_dyn], J_dyn_auto, atol=1e-12)
+        assert J_dyn_auto.abs().max() > 0.1  # not a vacuous comparison
+        # the total is the loss's (hard action map, no Sinkhorn)
+        A, c = theta[:, :8].reshape(3, 4, 2), theta[:, 8:12]
+        B = theta[:, 12:20].reshape(3, 2, 4) if cycle else torch.zeros(3, 2, 4, dtype=torch.float64)
+        e = theta[:, 20:] if cycle else torch.zeros(3, 2, dtype=torch.float64)
+        mm = DynamicsConsistentMapping(w_centre=0.3, w_cycle=0.2 if cycle else 0.0, w_support=2.0)
+        total, _ = data.loss(A, c, B, e, torch.nn.functional.one_hot(H, 3).to(torch.float64), mm,
+                             torch.Generator().manual_seed(0))
+        np.testing.assert_allclose((r ** 2).sum(-1).numpy(), total.numpy(), rtol=1e-10)
