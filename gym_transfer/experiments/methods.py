@@ -134,6 +134,7 @@ class MethodSpec:
 
 _REGISTRY: dict[str, MethodSpec] = {}
 _BUILTINS_REGISTERED = False
+_BUILTINS_REGISTERING = False
 _BUILTINS_LOCK = threading.RLock()
 
 
@@ -165,35 +166,26 @@ def _builtin_methods() -> list[tuple[str, _Builder, Kind, str]]:
 
 def _ensure_builtins() -> None:
     """Register the built-in methods once, before the registry's first use."""
-    global _BUILTINS_REGISTERED
+    global _BUILTINS_REGISTERED, _BUILTINS_REGISTERING
     if _BUILTINS_REGISTERED:
         return
     with _BUILTINS_LOCK:  # the threading backend may look methods up from several threads
-        if _BUILTINS_REGISTERED:
+        # the lock is re-entrant: "registering" is this thread's own register_method calls below
+        if _BUILTINS_REGISTERED or _BUILTINS_REGISTERING:
             return
-        for name, build, kind, desc in _builtin_methods():
-            _REGISTRY[name] = _make_spec(name, build, kind=kind, description=desc)
-        _BUILTINS_REGISTERED = True
-
-
-def _make_spec(
-    name: str,
-    build: Callable[[RunContext], Trained] | _Builder,
-    *,
-    kind: Kind,
-    description: str,
-    needs_artefacts: bool | None = None,
-    params: Mapping[str, Any] | None = None,
-) -> MethodSpec:
-    if not isinstance(name, str) or not name or "," in name or name != name.strip():
-        raise param_error("name", "register_method", "a non-empty string without commas", name)
-    if kind not in ("baseline", "transfer"):
-        raise param_error("kind", "register_method", "one of 'baseline', 'transfer'", kind)
-    if needs_artefacts is None:
-        needs_artefacts = getattr(build, "needs_artefacts", kind == "transfer")
-    if params is None:
-        params = dict(getattr(build, "params", {}))
-    return MethodSpec(name, build, kind, bool(needs_artefacts), description, dict(params))
+        _BUILTINS_REGISTERING = True
+        added: list[str] = []
+        try:
+            for name, build, kind, desc in _builtin_methods():
+                register_method(name, build, kind=kind, description=desc)
+                added.append(name)
+            _BUILTINS_REGISTERED = True
+        except BaseException:
+            for name in added:  # all or nothing: a later lookup tries again
+                _REGISTRY.pop(name, None)
+            raise
+        finally:
+            _BUILTINS_REGISTERING = False
 
 
 def register_method(
@@ -223,11 +215,18 @@ def register_method(
     overwrite : bool
         Replace an existing method of the same name.
     """
-    spec = _make_spec(name, build, kind=kind, description=description,
-                      needs_artefacts=needs_artefacts, params=params)
+    if not isinstance(name, str) or not name or "," in name or name != name.strip():
+        raise param_error("name", "register_method", "a non-empty string without commas", name)
+    if kind not in ("baseline", "transfer"):
+        raise param_error("kind", "register_method", "one of 'baseline', 'transfer'", kind)
     _ensure_builtins()
     if name in _REGISTRY and not overwrite:
         raise ValueError(f"A method named {name!r} is already registered; pass overwrite=True.")
+    if needs_artefacts is None:
+        needs_artefacts = getattr(build, "needs_artefacts", kind == "transfer")
+    if params is None:
+        params = dict(getattr(build, "params", {}))
+    spec = MethodSpec(name, build, kind, bool(needs_artefacts), description, dict(params))
     _REGISTRY[name] = spec
     return spec
 

@@ -82,3 +82,23 @@ def test_builtin_specs():
     assert dict(get_method("trlspi-nearest-unique-mix50").params) == {
         "mode": "nearest", "mapping_changes": {}, "replace": False, "mix_fraction": 0.5}
     assert get_method("trlspi-simulate-allactions").build is VARIANTS["trlspi-simulate-allactions"][0]
+
+
+def test_a_failed_builtin_registration_leaves_nothing_and_is_retried():
+    got = _run(
+        "import json\n"
+        "import gym_transfer.experiments.methods as m\n"
+        "real = m._builtin_methods\n"
+        "m._builtin_methods = lambda: real() + [('bad,name', m.random_method('uniform'), 'baseline', 'd')]\n"
+        "try:\n"
+        "    m.available_methods()\n"
+        "    error = ''\n"
+        "except ValueError as exc:\n"
+        "    error = str(exc)\n"
+        "left = list(m._REGISTRY)\n"
+        "m._builtin_methods = real\n"
+        "print(json.dumps({'error': error, 'left': left, 'names': m.available_methods()}))\n"
+    )
+    assert "'name' parameter of register_method" in got["error"]
+    assert got["left"] == []  # all or nothing
+    assert got["names"] == BUILTIN
