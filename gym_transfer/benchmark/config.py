@@ -274,13 +274,21 @@ class BenchmarkConfig:
         return tuple(out)
 
     def plan(self) -> list[RunSpec]:
-        """Every run, largest n first (long runs first keeps workers busy to the end)."""
+        """Every run, grouped by ``(pair, seed, regime)`` (the order of ``pairs``, then
+        ``seeds``), largest n first within a group.
+
+        The grouping lets a worker reuse what a pair and seed share (π*_s's source pool,
+        χ, its pool) from its in-process caches, and makes an interrupted run leave whole
+        seeds of whole pairs behind; rows do not depend on the order.
+        """
         runs = [
             (p, r, lr, a, n, s)
             for p in self.pairs for r in self.regimes for lr in self.learners
             for a in self.arms(p, r, lr) for n in self.grid_of(lr) for s in self.seeds
         ]
-        return sorted(runs, key=lambda k: (-k[4], k))
+        pair_rank = {p: i for i, p in enumerate(self.pairs)}
+        seed_rank = {s: i for i, s in enumerate(self.seeds)}
+        return sorted(runs, key=lambda k: (pair_rank[k[0]], seed_rank[k[5]], k[1], -k[4], k))
 
     @property
     def n_runs(self) -> int:

@@ -132,19 +132,37 @@ def _target_scheme(regime: str) -> str:
     return "uniform" if regime == "generative" else "episodes"
 
 
-def _chi_samples(config: BenchmarkConfig, pair: BenchmarkPair, regime: str, seed: int) -> tuple[Transitions, Transitions]:
-    src_env, tgt_env = gym.make(pair.source_env_id), gym.make(pair.target_env_id)
-    # Source: random samples, uniform states where the source env allows it.
+def _chi_source(config: BenchmarkConfig, pair: BenchmarkPair, regime: str, seed: int) -> Transitions:
+    """χ's random source samples: uniform states where the source env allows it."""
+    src_env = gym.make(pair.source_env_id)
     src_scheme = "uniform" if getattr(src_env.unwrapped, "sampling_bounds", None) is not None else "episodes"
-    src = collect_transitions(
+    return collect_transitions(
         src_env, config.n_source, seed=derive_seed(config.base_seed, _CHI_SRC, _crc(pair.id, regime), seed),
         states=src_scheme,  # type: ignore[arg-type]
     )
-    tgt = collect_transitions(
-        tgt_env, config.n_target, seed=derive_seed(config.base_seed, _CHI_TGT, _crc(pair.id, regime), seed),
+
+
+@functools.lru_cache(maxsize=64)
+def _chi_target_cached(pair_id: str, regime: str, n_target: int, base_seed: int, seed: int) -> Transitions:
+    return collect_transitions(
+        gym.make(get_pair(pair_id).target_env_id), n_target,
+        seed=derive_seed(base_seed, _CHI_TGT, _crc(pair_id, regime), seed),
         states=_target_scheme(regime),  # type: ignore[arg-type]
     )
-    return src, tgt
+
+
+def _chi_target(config: BenchmarkConfig, pair: BenchmarkPair, regime: str, seed: int) -> Transitions:
+    """χ's random target samples of the regime (uniform states / random-policy episodes);
+    the pool of "nearest". Cached in the process: the reference mapping of every run of a
+    seed gets the same pool, which costs nothing to fit."""
+    return _chi_target_cached(pair.id, regime, config.n_target, config.base_seed, seed)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_chi(path: str, mtime_ns: int) -> Any:
+    from gym_transfer.mapping import InterTaskMapping
+
+    return InterTaskMapping.load(path)
 
 
 def mapping_path(out_dir: str | os.PathLike[str], pair_id: str, regime: str, mapping: str, seed: int) -> Path:
@@ -165,8 +183,8 @@ def build_mapping(
 
     pair = get_pair(pair_id)
     if mapping == "reference":
-        src, tgt = _chi_samples(config, pair, regime, seed)
-        return reference_mapping(pair).fit(src, tgt), math.nan
+        # only the pool: the hand-coded map learns nothing from the source samples
+        return reference_mapping(pair).fit(None, _chi_target(config, pair, regime, seed)), math.nan
     path = mapping_path(out_dir, pair_id, regime, mapping, seed)
     meta_path = path.with_suffix(".json")
     if path.exists() and meta_path.exists():
@@ -174,8 +192,9 @@ def build_mapping(
         key = meta.get("key")
         # χ depends on these settings only (a learner's options leave it unchanged)
         if isinstance(key, dict) and all(key.get(k) == config.result_key()[k] for k in _CHI_KEY):
-            return InterTaskMapping.load(path), float(meta["fit_time_s"])
-    src, tgt = _chi_samples(config, pair, regime, seed)
+            # loaded once per process and seed (transfer does not change a fitted χ)
+            return _load_chi(str(path), path.stat().st_mtime_ns), float(meta["fit_time_s"])
+    src, tgt = _chi_source(config, pair, regime, seed), _chi_target(config, pair, regime, seed)
     chi = InterTaskMapping(random_state=derive_seed(config.base_seed, _CHI_FIT, _crc(pair_id, regime), seed), verbose=0)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
