@@ -64,6 +64,8 @@ COLUMN_DOCS: dict[str, tuple[type, str]] = {
     "sample_time_s": (float, "wall time of producing the training samples"),
     "chi_fit_time_s": (float, "wall time of fitting χ for this seed (NaN when none)"),
     "run_time_s": (float, "wall time of the whole run"),
+    "cpu_time_s": (float, "CPU time of the whole run in its process (time.process_time; one BLAS thread), "
+                   "NaN in rows written before the column existed"),
     "error": (str, "empty, or the exception of a failed run (retried on resume)"),
     "version": (str, "gym_transfer version that produced the row"),
 }
@@ -333,7 +335,7 @@ def execute_run(
     from gym_transfer.agents import evaluate
 
     row = empty_row(spec)
-    t_start = time.perf_counter()
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     try:
         with deterministic_threads(), warnings.catch_warnings():
             warnings.simplefilter("ignore")  # non-convergence is in n_iter; rows, not logs
@@ -356,4 +358,5 @@ def execute_run(
             raise
         row["error"] = run_error(exc)
     row["run_time_s"] = time.perf_counter() - t_start
+    row["cpu_time_s"] = time.process_time() - cpu_start
     return row

@@ -35,7 +35,7 @@ def cheap_source_policy(monkeypatch: pytest.MonkeyPatch) -> Any:
 
 TINY = dict(pairs=("ip-to-cartpole",), regimes=("episodic",), learners=("lspi",), mappings=("reference",),
             grid=(60, 120), seeds=(0, 1), n_eval_episodes=2, n_source=80, n_target=80)
-_TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s"}
+_TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s", "cpu_time_s"}
 
 
 # ------------------------------------------------------------------ bad input
