@@ -10,6 +10,7 @@ strongest baseline (``rliable``).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 from gym_transfer.benchmark.metrics import aggregate, curves
 from gym_transfer.benchmark.pairs import get_pair
 
-__all__ = ["ARM_NAMES", "arm_label", "plot_pair", "plot_aggregate"]
+__all__ = ["ARM_NAMES", "ARM_STYLES", "arm_label", "arm_style", "plot_pair", "plot_aggregate"]
 
 #: Human names of the arms.
 ARM_NAMES = {
@@ -35,7 +36,30 @@ ARM_NAMES = {
 }
 _MAPPING_NAMES = {"paper": "paper's χ", "reference": "hand-coded χ"}
 _LEARNER_NAMES = {"lspi": "LSPI / TrLSPI", "fqi": "FQI / TrFQI", "dqn": "DQN (SB3)"}
-_STYLES = ["#444444", "#999999", "#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
+#: One colour and marker per arm, the same in every panel and figure (baselines dark,
+#: transfer arms coloured; the paper's χ squares, the hand-coded χ circles).
+ARM_STYLES: dict[str, tuple[str, str]] = {
+    "uniform": ("#222222", "o"),
+    "random-episodes": ("#666666", "v"),
+    "eps-greedy": ("#8c564b", "^"),
+    "simulate:paper": ("#ff7f0e", "s"),
+    "simulate:reference": ("#d62728", "o"),
+    "nearest:paper": ("#17becf", "s"),
+    "nearest:reference": ("#1f77b4", "o"),
+    "guided:reference": ("#2ca02c", "o"),
+    "online": ("#222222", "o"),
+    "prefill:paper": ("#e377c2", "s"),
+    "prefill:reference": ("#9467bd", "o"),
+}
+_SPARE = ["#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a"]
+
+
+def arm_style(arm: str) -> tuple[str, str]:
+    """``(colour, marker)`` of an arm: fixed for the known arms, and for any other arm a
+    spare colour chosen by its name (so it, too, is the same in every panel)."""
+    if arm in ARM_STYLES:
+        return ARM_STYLES[arm]
+    return _SPARE[sum(arm.encode("utf-8")) % len(_SPARE)], "D"
 
 
 def arm_label(arm: str) -> str:
@@ -61,8 +85,20 @@ def _mean_band(score: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return mean, lo, hi
 
 
+def _arm_order(arm: str) -> tuple[int, int, str]:
+    known = list(ARM_STYLES)
+    return (":" in arm, known.index(arm) if arm in known else len(known), arm)
+
+
 def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathLike[str]) -> Path:
-    """The figure of one pair; returns the PNG path written."""
+    """The figure of one pair; returns the PNG path written.
+
+    One panel per (regime, learner), at most five curves a panel, the seed-mean score
+    against the charged target samples with a 95 % bootstrap band. An arm charged the same
+    for every n ("nearest": χ's pool) is one point at that charge: its score averaged over
+    the grid, with the 95 % interval over seeds (bar) and the range of its per-n means
+    (thin line). One legend for the figure, below the panels, so no curve is hidden.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -72,42 +108,68 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
     mine = [r for r in rows if r["pair"] == pair_id]
     panels = sorted({(r["regime"], r["learner"]) for r in mine}, key=lambda k: (k[0] != "generative", k[1]))
     ncol = len(panels)
-    fig, axes = plt.subplots(1, ncol, figsize=(4.6 * ncol, 4.2), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, ncol, figsize=(max(7.5, 5.0 * ncol), 6.0), squeeze=False, sharey=True)
+    handles: dict[str, Any] = {}
+    pool_note = ""
+    x_max = 0.0
     for ax, (regime, learner) in zip(axes[0], panels, strict=True):
-        arms = sorted({r["arm"] for r in mine if (r["regime"], r["learner"]) == (regime, learner)},
-                      key=lambda a: (":" in a, a))
+        arms = sorted({r["arm"] for r in mine if (r["regime"], r["learner"]) == (regime, learner)}, key=_arm_order)
         assert len(arms) <= 5, "at most five curves a panel"
-        n_seeds = 0
-        for k, arm in enumerate(arms):
+        n_seeds: set[int] = set()
+        columns = [a for a in arms if np.unique(curves(mine, pair_id, regime, learner, a)["charged"]).size == 1]
+        for arm in arms:
             c = curves(mine, pair_id, regime, learner, arm)
             if c["score"].size == 0:
                 continue
-            n_seeds = max(n_seeds, c["seeds"].size)
-            mean, lo, hi = _mean_band(c["score"])
+            n_seeds.add(int(c["seeds"].size))
+            color, marker = arm_style(arm)
             order = np.argsort(c["charged"], kind="stable")
             x = c["charged"][order]
-            color = _STYLES[k % len(_STYLES)]
-            if np.unique(x).size == 1 and x.size > 1:
-                # every n is charged the same (χ's pool): the raw n cannot be placed on this
-                # axis, so the points stand in a column at the pool size, without a line
-                ax.errorbar(x, mean[order],
-                            yerr=[mean[order] - lo[order], hi[order] - mean[order]], fmt="D", ms=4, color=color,
-                            capsize=2, label=f"{arm_label(arm)}\n(n = {c['n'].min()}–{c['n'].max()}, all charged the pool)")
+            x_max = max(x_max, float(np.nanmax(x)))
+            if arm in columns and x.size > 1:
+                # every n is charged the same (χ's pool): one point at that charge
+                per_seed = np.nanmean(c["score"], axis=1)[:, None]
+                m, lo, hi = _mean_band(per_seed)
+                per_n = np.nanmean(c["score"], axis=0)
+                dx = (columns.index(arm) - (len(columns) - 1) / 2) * 0.03 * max(x_max, float(x[0]))
+                xx = float(x[0]) + dx
+                ax.vlines(xx, np.nanmin(per_n), np.nanmax(per_n), color=color, lw=0.8, alpha=0.6)
+                h = ax.errorbar([xx], m, yerr=[m - lo, hi - m], fmt=marker, ms=6, color=color, capsize=3, lw=2)
+                handles.setdefault(arm, (h, f"{arm_label(arm)} ¹"))
+                pool_note = (f"¹ every n draws from χ's pool of {int(x[0]):,} target samples, so every n is charged "
+                             f"{int(x[0]):,}: one point, the mean over n = {c['n'].min():,}–{c['n'].max():,} "
+                             "(bar: 95 % CI over seeds; thin line: range of the per-n means)")
                 continue
-            style = "-" if ":" not in arm else "--" if arm.startswith("simulate") else "-."
-            ax.plot(x, mean[order], style, marker="o", ms=3, color=color, label=arm_label(arm))
+            mean, lo, hi = _mean_band(c["score"])
+            style = "-" if ":" not in arm else "--"
+            (h,) = ax.plot(x, mean[order], style, marker=marker, ms=4, color=color, lw=1.6)
             ax.fill_between(x, lo[order], hi[order], color=color, alpha=0.15, lw=0)
+            handles.setdefault(arm, (h, arm_label(arm)))
         ax.axhline(pair.eval_cap, color="k", ls=":", lw=1)
-        ax.text(ax.get_xlim()[1], pair.eval_cap, "evaluation cap ", ha="right", va="bottom", fontsize=8)
-        ax.set_title(f"{regime} regime, {_LEARNER_NAMES.get(learner, learner)}\n({n_seeds} seeds, mean, 95 % CI)",
-                     fontsize=10)
+        seeds_txt = "/".join(str(k) for k in sorted(n_seeds)) or "0"
+        ax.set_title(f"{regime} regime, {_LEARNER_NAMES.get(learner, learner)}\n"
+                     f"({seeds_txt} seeds; seed mean, 95 % CI)", fontsize=10)
         ax.set_xlabel("target samples charged (incl. those that fit χ)")
-        ax.set_ylim(0, pair.eval_cap * 1.08)
-        ax.legend(fontsize=7, loc="center left", framealpha=0.8)
+        ax.set_ylim(0, pair.eval_cap * 1.1)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel(f"{pair.score_name} (capped at {pair.eval_cap})")
+    for ax in axes[0]:
+        ax.set_xlim(0, x_max * 1.05 if x_max > 0 else 1)
+        ax.text(0.99, pair.eval_cap / (pair.eval_cap * 1.1), "evaluation cap", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=8)
+    better = "lower is better" if pair.goal_task else "higher is better"
+    axes[0][0].set_ylabel(f"{pair.score_name} (capped at {pair.eval_cap:,}; {better})")
+    arms_all = sorted(handles, key=_arm_order)
+    fig.legend([handles[a][0] for a in arms_all], [handles[a][1] for a in arms_all], loc="lower center",
+               bbox_to_anchor=(0.5, 0.045 if pool_note else 0.0), ncol=1 if ncol == 1 else 2, fontsize=8,
+               frameon=False)
+    if pool_note:
+        import textwrap
+
+        fig.text(0.5, 0.005, "\n".join(textwrap.wrap(pool_note, 150 if ncol > 1 else 110)), ha="center",
+                 va="bottom", fontsize=7, color="#333333")
     fig.suptitle(pair.name, fontsize=12)
-    fig.tight_layout()
+    n_rows = math.ceil(len(arms_all) / (1 if ncol == 1 else 2))
+    fig.tight_layout(rect=(0, 0.04 + 0.033 * n_rows + (0.05 if pool_note else 0.0), 1, 1))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
@@ -131,21 +193,23 @@ def plot_aggregate(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str])
     fig, axes = plt.subplots(2, len(groups), figsize=(max(8.0, 5.5 * len(groups)), 7.0), squeeze=False)
     for j, res in enumerate(results):
         ax = axes[0][j]
-        arms = list(res["iqm"])
+        arms = sorted(res["iqm"], key=_arm_order, reverse=True)  # baselines at the top
         for i, a in enumerate(arms):
             pt, lo, hi = res["iqm"][a]
-            ax.errorbar(pt, i, xerr=[[pt - lo], [hi - pt]], fmt="o", color=_STYLES[i % len(_STYLES)], capsize=3)
+            color, marker = arm_style(a)
+            ax.errorbar(pt, i, xerr=[[pt - lo], [hi - pt]], fmt=marker, color=color, capsize=3, ms=6)
         ax.set_yticks(range(len(arms)), [arm_label(a) for a in arms], fontsize=7)
         ax.set_xlim(0, 1)
         ax.set_xlabel("IQM of normalised score (score / cap), 95 % CI", fontsize=8)
         ax.set_title(f"{res['regime']}, {_LEARNER_NAMES.get(res['learner'], res['learner'])}\n"
-                     f"{len(res['pairs'])} pairs × {res['n_seeds']} seeds", fontsize=10)
+                     f"{len(res['pairs'])} pair{'s' if len(res['pairs']) != 1 else ''} × {res['n_seeds']} seeds", fontsize=10)
         ax.grid(alpha=0.3)
         ax = axes[1][j]
-        tarms = list(res["poi"])
+        tarms = sorted(res["poi"], key=_arm_order, reverse=True)
         for i, a in enumerate(tarms):
             pt, lo, hi = res["poi"][a]
-            ax.errorbar(pt, i, xerr=[[pt - lo], [hi - pt]], fmt="o", color=_STYLES[(i + 2) % len(_STYLES)], capsize=3)
+            color, marker = arm_style(a)
+            ax.errorbar(pt, i, xerr=[[pt - lo], [hi - pt]], fmt=marker, color=color, capsize=3, ms=6)
         ax.axvline(0.5, color="k", ls=":", lw=1)
         ax.set_yticks(range(len(tarms)), [arm_label(a) for a in tarms], fontsize=7)
         ax.set_xlim(0, 1)
