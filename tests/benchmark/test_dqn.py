@@ -22,7 +22,7 @@ TINY_DQN = {"train_freq": 50, "gradient_steps": 5, "learning_starts": 100, "buff
 TINY = dict(pairs=("ip-to-cartpole",), regimes=("episodic",), learners=("dqn",), mappings=("reference",),
             dqn_grid=(330,), seeds=(0,), n_eval_episodes=2, n_source=80, n_target=80, dqn_prefill=100,
             dqn_kwargs=TINY_DQN)
-_TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s"}
+_TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s", "cpu_time_s"}
 
 
 @pytest.fixture()

@@ -16,7 +16,7 @@ from gym_transfer.benchmark.runs import KEY
 FQI_TINY = {"n_estimators": 3, "max_iter": 4, "tol": 0.0, "min_samples_leaf": 2}
 TINY = dict(pairs=("ip-to-cartpole",), regimes=("episodic",), learners=("fqi",), mappings=("reference",),
             grid=(60, 120), seeds=(0,), n_eval_episodes=2, n_source=80, n_target=80, fqi_kwargs=FQI_TINY)
-_TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s"}
+_TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s", "cpu_time_s"}
 
 
 @pytest.fixture()
