@@ -10,12 +10,14 @@ the stored codes, the SPGP's training set, predict's standardise → GP → un-s
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
 import pytest
 
 from gym_transfer import Transitions
+from gym_transfer.exceptions import NotFittedError
 from gym_transfer.mapping import InterTaskMapping
 from gym_transfer.mapping.spgp import SparseGP
 
@@ -178,3 +180,73 @@ def test_non_default_beta_sigma_c_solve_the_papers_equations():
         np.testing.assert_allclose(got, ref_val, rtol=1e-4, atol=1e-6, err_msg=name)
         # and a code off by the factor √c (the conversion slip) would be far from it
         assert np.all(_objective(X, B, A * np.sqrt(c), weight, beta) > ref_val * (1 + 1e-2)), name
+
+
+# ------------------------------------------ from mutmut's survivors (issue 15)
+def test_spgp_gets_the_mappings_settings():
+    """Each SPGP setting of the mapping reaches its SparseGP (a dropped keyword falls back
+    to SparseGP's own default, e.g. 100 pseudo-inputs instead of n_pseudo_inputs)."""
+    source, target = synthetic_pair(60, 50, seed=3)
+    chi = _fit(source, target, n_pseudo_inputs=7, gp_max_iter=4, gp_multi_output="independent")
+    gp = chi.gp_
+    assert (gp.n_pseudo_inputs, gp.max_iter, gp.multi_output, gp.device, gp.verbose) == (7, 4, "independent", "cpu", 0)
+    assert gp.n_iter_ <= 4
+    # independent: one set of 7 pseudo-inputs per output dimension
+    assert gp.pseudo_inputs_.shape == (chi.n_outputs_, 7, chi.n_features_in_)
+
+
+def _not_fitted(method: str) -> str:
+    return re.escape(f"This InterTaskMapping instance is not fitted yet. Call 'fit' before '{method}'.")
+
+
+def test_unfitted_errors_name_the_method(fitted):
+    source = fitted[0]
+    chi = InterTaskMapping()
+    with pytest.raises(NotFittedError, match=_not_fitted("predict")):
+        chi.predict(source.triplets())
+    with pytest.raises(NotFittedError, match=_not_fitted("decode_actions")):
+        chi.decode_actions(np.zeros((2, 7)))
+    with pytest.raises(NotFittedError, match=_not_fitted("uncertainty")):
+        chi.uncertainty(np.ones((2, 7)))
+    with pytest.raises(NotFittedError, match=_not_fitted("transfer")):
+        chi.transfer(source)
+    with pytest.raises(NotFittedError, match=_not_fitted("save")):
+        chi.save("never-written")
+
+
+def test_bad_triplets_errors_name_parameter_and_method(fitted):
+    chi = fitted[2]
+    msg = "The 'source_triplets' parameter of InterTaskMapping.predict must be of shape (n, 5) as the mapping " \
+          "was fit. Got 'shape (2, 7)' instead."
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        chi.predict(np.zeros((2, 7)))
+    msg = "The 'target_triplets' parameter of InterTaskMapping.decode_actions must be of shape (n, 7) as the " \
+          "mapping was fit. Got 'shape (2, 5)' instead."
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        chi.decode_actions(np.zeros((2, 5)))
+
+
+def test_predict_memo_is_keyed_by_the_input(fitted, monkeypatch):
+    """predict remembers its last input's SPGP pass (one entry), and only for that input."""
+    source, _, chi = fitted
+    X1, X2 = source.triplets()[:10], source.triplets()[10:20]  # same shape, different rows
+    reference1, reference2 = chi.predict(X1), chi.predict(X2)  # before the spy: fresh passes
+    calls = []
+    real = chi.gp_.predict
+
+    def spy(X, return_std=False):
+        calls.append(X.copy())
+        return real(X, return_std=return_std)
+
+    monkeypatch.setattr(chi.gp_, "predict", spy)
+    chi.__dict__.pop("_last_prediction", None)
+    Y1, sd1 = chi.predict(X1, return_std=True)
+    np.testing.assert_array_equal(Y1, reference1)
+    Y1[:] = 0.0  # a copy: the memo is not changed through it
+    again = chi.predict(X1)
+    assert len(calls) == 1  # the second call on the same input did not rerun the SPGP
+    np.testing.assert_array_equal(again, reference1)
+    np.testing.assert_array_equal(chi.predict(X2), reference2)  # same shape, other rows: a new pass
+    assert len(calls) == 2 and not np.array_equal(reference1, reference2)
+    np.testing.assert_array_equal(chi.predict(X1, return_std=True)[1], sd1)
+    assert len(calls) == 3

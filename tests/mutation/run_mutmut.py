@@ -11,7 +11,12 @@ from the root), runs ``mutmut run`` there under ``nice``, and writes the counts 
 
 mutmut 3 runs each mutant against only the tests that executed the mutated function
 (found in one instrumented run of the selection), with ``-x``; a mutant whose function
-no selected test reaches counts as "no tests" (not killed).
+no selected test reaches counts as "no tests" (not killed). That association misses
+module-scoped fixtures: a fixture that fits a model runs inside the first test that uses
+it, so mutmut credits ``fit`` to that test alone, and a mutant of ``fit`` would skip
+every later test that checks the fitted model (false survivors: found on
+``InterTaskMapping._fit_gp``). So mutmut is run through :func:`_mutmut_cli`, which
+widens each function's tests to every selected test of the same test files.
 """
 
 from __future__ import annotations
@@ -34,8 +39,8 @@ MODULES: dict[str, list[str]] = {
                       "tests/agents/test_trlspi_wiring.py"],
     "mapping/inter_task": ["tests/mapping/test_inter_task.py", "tests/mapping/test_inter_task_wiring.py",
                            "tests/mapping/test_variants.py", "tests/mapping/test_posterior.py"],
-    "mapping/transfer": ["tests/mapping/test_inter_task.py", "tests/mapping/test_variants.py",
-                         "tests/mapping/test_posterior.py", "tests/agents/test_trlspi_wiring.py"],
+    "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py",
+                         "tests/mapping/test_posterior.py", "tests/mapping/test_inter_task.py"],
     # (with all of test_sb3.py selected, mutmut's instrumented stats run failed (exit 1,
     # not investigated); its buffer tests are what exercises TransferReplayBuffer)
     "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "-k", "transfer or late_batch"],
@@ -53,6 +58,35 @@ MODULES: dict[str, list[str]] = {
 }
 #: The order of ``make mutation`` with no MODULES: highest risk first (issue 15).
 DEFAULT_ORDER = ["agents/trlspi", "mapping/inter_task", "sb3", "mapping/similarity", "agents/lstdq", "transitions"]
+
+
+def _widen_to_test_files() -> None:
+    """Give each mutated function every selected test of the files whose tests reach it."""
+    from mutmut.state import state
+
+    st = state()
+    by_file: dict[str, set[str]] = {}
+    for test in st.duration_by_test:
+        by_file.setdefault(test.split("::", 1)[0], set()).add(test)
+    for tests in st.tests_by_mangled_function_name.values():
+        for file in {t.split("::", 1)[0] for t in tests}:
+            tests |= by_file.get(file, set())
+
+
+def _mutmut_cli(argv: list[str]) -> None:
+    """``mutmut`` with :func:`_widen_to_test_files` applied whenever it saves its stats
+    (mutmut forks its workers, so they see the widened map)."""
+    import mutmut.__main__ as mm
+
+    save = mm.save_stats
+
+    def widened_save() -> None:
+        _widen_to_test_files()
+        save()
+
+    mm.save_stats = widened_save
+    sys.argv = ["mutmut", *argv]
+    mm.cli()
 
 
 def _toml_value(v: object) -> str:
@@ -102,55 +136,97 @@ def _prepare(module: str, fresh: bool) -> Path:
     return work
 
 
-def _counts(work: Path) -> dict[str, int]:
-    """Counts per status from ``mutmut results --all true``."""
+def _mutant_prefix(module: str, function: str) -> str:
+    """mutmut's name prefix of ``function``'s mutants: ``Class.method`` -> ``xǁClassǁmethod``,
+    ``function`` -> ``x_function``, under the module's dotted name."""
+    dotted = "gym_transfer." + module.replace("/", ".")
+    cls, _, meth = function.rpartition(".")
+    return f"{dotted}.x" + (f"ǁ{cls}ǁ{meth}" if cls else f"_{function}") + "__mutmut_"
+
+
+def _statuses(work: Path) -> dict[str, str]:
+    """mutant name -> status, from ``mutmut results --all true``."""
     out = subprocess.run([str(Path(sys.executable).parent / "mutmut"), "results", "--all", "true"], cwd=work,
                          capture_output=True, text=True, check=True).stdout
+    return {name.strip(): status.strip() for name, _, status in (line.rpartition(":") for line in out.splitlines())
+            if name.strip()}
+
+
+def _function_of(mutant: str) -> str:
+    """``...xǁClassǁmethod__mutmut_3`` -> ``Class.method``; ``...x_func__mutmut_3`` -> ``func``."""
+    stem = mutant.rsplit(".", 1)[1].rsplit("__mutmut_", 1)[0]
+    return stem[2:].replace("ǁ", ".") if stem.startswith("xǁ") else stem[2:]
+
+
+def _counts(statuses: dict[str, str]) -> dict[str, int]:
     counts: dict[str, int] = {}
-    for line in out.splitlines():
-        if ":" in line:
-            status = line.rsplit(":", 1)[1].strip()
-            counts[status] = counts.get(status, 0) + 1
+    for status in statuses.values():
+        counts[status] = counts.get(status, 0) + 1
     return counts
 
 
-def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | None = None) -> dict[str, object]:
+def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | None = None,
+        nice: int = 19) -> dict[str, object]:
     work = _prepare(module, fresh)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     t0 = time.perf_counter()
-    cmd = ["nice", "-n", "15", str(Path(sys.executable).parent / "mutmut"), "run", "--max-children", str(max_children)]
-    # mutant names are <dotted module>.x_<function>__mutmut_<i> (methods: xǁClassǁmethod)
-    dotted = "gym_transfer." + module.replace("/", ".")
-    cmd += [f"{dotted}.x{f}__mutmut_*" for f in functions or []]
+    cpu0 = os.times()
+    cmd = ["nice", "-n", str(nice), sys.executable, str(Path(__file__).resolve()), "--mutmut-cli", "run",
+           "--max-children", str(max_children)]
+    prefixes = [_mutant_prefix(module, f) for f in functions or []]
+    cmd += [p + "*" for p in prefixes]
     proc = subprocess.run(cmd, cwd=work, env=env)
     wall = time.perf_counter() - t0
-    counts = _counts(work)
-    killed = counts.get("killed", 0) + counts.get("timeout", 0)
-    total = sum(counts.values())
-    score = {"module": module, "tests": MODULES[module], "counts": counts, "killed_or_timeout": killed,
-             "total": total, "score": killed / total if total else float("nan"), "wall_s": round(wall, 1),
-             "mutmut_exit": proc.returncode}
+    cpu1 = os.times()
+    cpu = (cpu1.children_user - cpu0.children_user) + (cpu1.children_system - cpu0.children_system)
+    statuses = _statuses(work)
+    if prefixes:
+        statuses = {k: v for k, v in statuses.items() if any(k.startswith(p) for p in prefixes)}
+    # "not checked": not run (yet), e.g. a run stopped early: not part of the score
+    tested = {k: v for k, v in statuses.items() if v != "not checked"}
+    counts = _counts(statuses)
+    by_function: dict[str, dict[str, int]] = {}
+    for name, status in statuses.items():
+        fc = by_function.setdefault(_function_of(name), {})
+        fc[status] = fc.get(status, 0) + 1
+    killed = sum(v == "killed" for v in tested.values())
+    timeouts = sum(v == "timeout" for v in tested.values())
+    total = len(tested)
+    score = {"module": module, "functions": functions, "tests": MODULES[module], "counts": counts,
+             "by_function": by_function, "killed": killed, "timeout": timeouts, "tested": total,
+             "score_killed": killed / total if total else float("nan"),
+             "survived": sorted(k for k, v in tested.items() if v == "survived"),
+             "no_tests": sorted(k for k, v in tested.items() if v == "no tests"),
+             "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "mutmut_exit": proc.returncode}
     (work / "score.json").write_text(json.dumps(score, indent=2) + "\n")
-    print(f"| {module} | {total} | {killed} | {score['score']:.1%} | {counts} | {wall:.0f} s |", flush=True)
+    print(f"| {module} | {total} | {killed} | {timeouts} | {score['score_killed']:.1%} | {counts} | "
+          f"{wall:.0f} s | {cpu:.0f} s |", flush=True)
     return score
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--mutmut-cli"]:
+        _mutmut_cli(argv[1:])
+        return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", help=f"modules to mutate (default {' '.join(DEFAULT_ORDER)})")
     parser.add_argument("--fresh", action="store_true", help="discard earlier results of these modules")
     parser.add_argument("--functions", nargs="*", default=None,
-                        help="only these functions' mutants (e.g. '_check_mapping' or 'ǁTrLSPIǁlearn')")
-    parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2, the machine's cores, under nice -n 15)")
+                        help="only these functions' mutants: 'Class.method' or 'function' (e.g. "
+                             "'TrLSPI._learn' 'transfer_predictions')")
+    parser.add_argument("--max-children", type=int, default=1,
+                        help="parallel mutants (default 1: the machine's 2 cores are shared)")
+    parser.add_argument("--nice", type=int, default=19, help="niceness of mutmut (default 19, the lowest priority)")
     args = parser.parse_args(argv)
     modules = args.modules or DEFAULT_ORDER
     unknown = [m for m in modules if m not in MODULES]
     if unknown:
         parser.error(f"unknown module(s) {unknown}; known: {sorted(MODULES)}")
-    print("| module | mutants | killed | score | statuses | wall |\n|---|---|---|---|---|---|")
+    print("| module | tested | killed | timeout | killed/tested | statuses | wall | CPU |\n|---|---|---|---|---|---|---|---|")
     for m in modules:
-        run(m, fresh=args.fresh, max_children=args.max_children, functions=args.functions)
+        run(m, fresh=args.fresh, max_children=args.max_children, functions=args.functions, nice=args.nice)
     return 0
 
 
