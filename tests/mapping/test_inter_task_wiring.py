@@ -250,3 +250,24 @@ def test_predict_memo_is_keyed_by_the_input(fitted, monkeypatch):
     assert len(calls) == 2 and not np.array_equal(reference1, reference2)
     np.testing.assert_array_equal(chi.predict(X1, return_std=True)[1], sd1)
     assert len(calls) == 3
+
+
+def test_fit_times_convergence_keys_and_progress_line(capsys):
+    """fit_times_ has one entry per stage and their total; converged_ one per iterative
+    stage; verbose=1 prints the stage times on one line of stderr, in order."""
+    source, target = synthetic_pair(60, 50, seed=4)
+    chi = _fit(source, target, verbose=1)
+    stages = ["standardise", "alg1_unify", "alg2_high_info", "alg3_projection", "alg4_pairing", "alg4_spgp"]
+    assert list(chi.fit_times_) == [*stages, "total"]
+    assert all(chi.fit_times_[k] >= 0 for k in stages)
+    assert chi.fit_times_["total"] == pytest.approx(sum(chi.fit_times_[k] for k in stages), rel=1e-12)
+    assert set(chi.converged_) == {"alg1_unify", "alg2_high_info", "alg3_projection", "alg4_spgp"}
+    assert chi.converged_["alg4_spgp"] == chi.gp_.converged_
+    err = capsys.readouterr().err
+    line = [x for x in err.splitlines() if x.startswith("InterTaskMapping.fit: ")]
+    assert len(line) == 1, err
+    names = ["standardise", "Alg. 1", "Alg. 2", "Alg. 3", "Alg. 4 pairing", "SPGP", "total"]
+    assert re.fullmatch(r"InterTaskMapping\.fit: " + ", ".join(re.escape(n) + r" \d+\.\d s" for n in names), line[0])
+    quiet = _fit(source, target, verbose=0)
+    assert "InterTaskMapping.fit" not in capsys.readouterr().err
+    np.testing.assert_array_equal(quiet.pairs_, chi.pairs_)  # verbose changes what is printed only

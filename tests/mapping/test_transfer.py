@@ -1,6 +1,7 @@
 """gym_transfer.mapping.transfer: TransferOptions and the pure steps of Alg. 5's transfer."""
 
 import dataclasses
+import re
 import warnings
 
 import gymnasium as gym
@@ -270,3 +271,31 @@ def test_trlspi_takes_any_mapping_through_the_protocol():
     np.testing.assert_array_equal(agent.transferred_.actions, 1 - src.actions)
     with pytest.raises(ValueError, match=r"'source_samples' parameter of TrLSPI must be given when the mapping keeps"):
         TrLSPI(env, chi, mode="simulate")
+
+
+def test_transfer_predictions_pool_errors_name_the_caller():
+    """The look-up refuses a pool that is not Transitions, is empty or has another
+    triplet width, naming the caller passed as ``owner``, before any look-up."""
+    env = gym.make("PoleSwingUp-v0")
+    pool = collect_transitions(env, 20, seed=2, states="uniform")
+    predicted = pool.triplets()[:4]
+
+    def run(target_pool, owner="Caller.transfer"):
+        return transfer_predictions(predicted, None, mode="nearest", options=TransferOptions(),
+                                    target_action_values=pool.action_values, rng=np.random.default_rng(0),
+                                    target_pool=target_pool, owner=owner)
+
+    msg = "The 'target_pool' parameter of Caller.transfer must be a gym_transfer.Transitions. Got 'ndarray' instead."
+    with pytest.raises(TypeError, match=re.escape(msg)):
+        run(pool.triplets())
+    with pytest.raises(TypeError, match=re.escape(msg.replace("'ndarray'", "'NoneType'"))):
+        run(None)
+    msg = ("The 'target_pool' parameter of Caller.transfer must be a Transitions with at least 1 samples. "
+           "Got '0 samples' instead.")
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        run(pool[:0])
+    narrow = collect_transitions(gym.make("gym_transfer/MountainCar-v0"), 5, seed=0)
+    msg = "The 'target_pool' parameter of Caller.transfer must be of triplet width 9. Got 'width 5' instead."
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        run(narrow)
+    assert run(pool) == pool[:4]  # the same call with a valid pool: each row is its own nearest

@@ -16,7 +16,7 @@ module-scoped fixtures: a fixture that fits a model runs inside the first test t
 it, so mutmut credits ``fit`` to that test alone, and a mutant of ``fit`` would skip
 every later test that checks the fitted model (false survivors: found on
 ``InterTaskMapping._fit_gp``). So mutmut is run through :func:`_mutmut_cli`, which
-widens each function's tests to every selected test of the same test files.
+reruns the survivors of a first pass with each function's tests widened to every selected\ntest of the same test files (a killed mutant needs no second pass).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ MODULES: dict[str, list[str]] = {
     "agents/trlspi": ["tests/agents/test_trlspi.py", "tests/agents/test_trlspi_variants.py",
                       "tests/agents/test_trlspi_wiring.py"],
     "mapping/inter_task": ["tests/mapping/test_inter_task.py", "tests/mapping/test_inter_task_wiring.py",
-                           "tests/mapping/test_variants.py", "tests/mapping/test_posterior.py"],
+                           "tests/mapping/test_variants.py"],
     "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py",
                          "tests/mapping/test_posterior.py", "tests/mapping/test_inter_task.py"],
     # (with all of test_sb3.py selected, mutmut's instrumented stats run failed (exit 1,
@@ -73,18 +73,20 @@ def _widen_to_test_files() -> None:
             tests |= by_file.get(file, set())
 
 
-def _mutmut_cli(argv: list[str]) -> None:
-    """``mutmut`` with :func:`_widen_to_test_files` applied whenever it saves its stats
-    (mutmut forks its workers, so they see the widened map)."""
+def _mutmut_cli(argv: list[str], widen: bool) -> None:
+    """``mutmut``, with :func:`_widen_to_test_files` applied in memory after it has
+    collected or loaded its stats when ``widen`` (mutmut forks its workers, so they see
+    the widened map; the stats on disk stay mutmut's own)."""
     import mutmut.__main__ as mm
 
-    save = mm.save_stats
+    collect = mm.collect_or_load_stats
 
-    def widened_save() -> None:
-        _widen_to_test_files()
-        save()
+    def collect_and_widen(*args: object, **kwargs: object) -> None:
+        collect(*args, **kwargs)  # type: ignore[arg-type]
+        if widen:
+            _widen_to_test_files()
 
-    mm.save_stats = widened_save
+    mm.collect_or_load_stats = collect_and_widen
     sys.argv = ["mutmut", *argv]
     mm.cli()
 
@@ -172,11 +174,19 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
            "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     t0 = time.perf_counter()
     cpu0 = os.times()
-    cmd = ["nice", "-n", str(nice), sys.executable, str(Path(__file__).resolve()), "--mutmut-cli", "run",
-           "--max-children", str(max_children)]
     prefixes = [_mutant_prefix(module, f) for f in functions or []]
-    cmd += [p + "*" for p in prefixes]
-    proc = subprocess.run(cmd, cwd=work, env=env)
+
+    def mutmut(mode: str, names: list[str]) -> int:
+        cmd = ["nice", "-n", str(nice), sys.executable, str(Path(__file__).resolve()), mode, "run",
+               "--max-children", str(max_children), *names]
+        return subprocess.run(cmd, cwd=work, env=env).returncode
+
+    # 1. each mutant against the tests mutmut associates with its function (fast); 2. the
+    # survivors again against every selected test of those tests' files (see the docstring)
+    exit1 = mutmut("--mutmut-cli", [p + "*" for p in prefixes])
+    first = _statuses(work)
+    survivors = sorted(k for k, v in first.items() if v == "survived" and (not prefixes or k.startswith(tuple(prefixes))))
+    exit2 = mutmut("--mutmut-cli-widened", survivors) if survivors else 0
     wall = time.perf_counter() - t0
     cpu1 = os.times()
     cpu = (cpu1.children_user - cpu0.children_user) + (cpu1.children_system - cpu0.children_system)
@@ -198,7 +208,8 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
              "score_killed": killed / total if total else float("nan"),
              "survived": sorted(k for k, v in tested.items() if v == "survived"),
              "no_tests": sorted(k for k, v in tested.items() if v == "no tests"),
-             "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "mutmut_exit": proc.returncode}
+             "survived_first_pass": len(survivors), "wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
+             "mutmut_exit": [exit1, exit2]}
     (work / "score.json").write_text(json.dumps(score, indent=2) + "\n")
     print(f"| {module} | {total} | {killed} | {timeouts} | {score['score_killed']:.1%} | {counts} | "
           f"{wall:.0f} s | {cpu:.0f} s |", flush=True)
@@ -207,8 +218,8 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["--mutmut-cli"]:
-        _mutmut_cli(argv[1:])
+    if argv[:1] in (["--mutmut-cli"], ["--mutmut-cli-widened"]):
+        _mutmut_cli(argv[1:], widen=argv[0] == "--mutmut-cli-widened")
         return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", help=f"modules to mutate (default {' '.join(DEFAULT_ORDER)})")
