@@ -3,6 +3,8 @@ one stored row, all five fields together, and every stored row can be drawn."""
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -151,3 +153,80 @@ def test_vec_normalize_applies_to_the_fifo_part_too():
     s = buf.sample(8, env=venv)
     np.testing.assert_allclose(s.observations.numpy(), 1.0, rtol=1e-5)  # (12 - 10) / 2
     np.testing.assert_allclose(s.next_observations.numpy(), 2.0, rtol=1e-5)
+
+
+# ------------------------------------- the transfer store (from mutmut's survivors)
+def _add(buf: TransferReplayBuffer, st: dict[str, np.ndarray], rows: slice, infos=None) -> None:
+    if infos is None:
+        infos = [{"TimeLimit.truncated": bool(t)} for t in st["timeout"][rows]]
+    buf.add_transferred(st["obs"][rows], st["next_obs"][rows], st["action"][rows], st["reward"][rows],
+                        st["done"][rows], infos)
+
+
+def test_the_store_fills_to_exactly_transfer_size_and_refuses_more_untouched():
+    st = _store(np.random.default_rng(1))
+    env = gym.make("CartPole-v1")
+    buf = TransferReplayBuffer(64, env.observation_space, env.action_space, device="cpu", transfer_size=K,
+                               random_state=0)
+    _add(buf, st, slice(0, 7))
+    _add(buf, st, slice(7, K))  # 7 + 5 = transfer_size: allowed
+    assert buf.n_transferred == K
+    np.testing.assert_array_equal(buf.transfer_observations, st["obs"])
+    msg = ("The 'obs' parameter of TransferReplayBuffer.add_transferred must be at most 0 more samples "
+           f"(transfer_size={K}, {K} stored). Got '1 samples' instead.")
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        _add(buf, st, slice(0, 1))
+    assert buf.n_transferred == K and all(
+        len(getattr(buf, f"transfer_{name}")) == K
+        for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+    )
+    small = TransferReplayBuffer(64, env.observation_space, env.action_space, device="cpu", transfer_size=5)
+    _add(small, st, slice(0, 3))
+    msg = ("The 'obs' parameter of TransferReplayBuffer.add_transferred must be at most 2 more samples "
+           "(transfer_size=5, 3 stored). Got '3 samples' instead.")
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        _add(small, st, slice(3, 6))
+
+
+def test_the_store_keeps_dtypes_and_the_time_limit_flags():
+    st = _store(np.random.default_rng(2))
+    env = gym.make("CartPole-v1")
+    buf = _buffer()
+    # float64 / int64 / bool inputs are stored in the buffer's own dtypes
+    buf.add_transferred(st["obs"].astype(np.float64), st["next_obs"].astype(np.float64),
+                        st["action"].astype(np.int64), st["reward"].astype(np.float64), st["done"],
+                        [{"TimeLimit.truncated": bool(t)} for t in st["timeout"]])
+    assert buf.transfer_observations.dtype == buf.transfer_next_observations.dtype == env.observation_space.dtype
+    assert buf.transfer_actions.dtype == buf.actions.dtype and buf.transfer_actions.shape == (K, 1)
+    assert buf.transfer_rewards.dtype == buf.transfer_dones.dtype == buf.transfer_timeouts.dtype == np.float32
+    np.testing.assert_array_equal(buf.transfer_timeouts, st["timeout"].astype(np.float32))
+    np.testing.assert_array_equal(buf.transfer_dones, st["done"].astype(np.float32))
+    # an info without the key is no time-limit cut
+    _add(buf, st, slice(0, 2), infos=[{}, {"TimeLimit.truncated": True}])
+    assert buf.transfer_timeouts[K:].tolist() == [0.0, 1.0]
+    # handle_timeout_termination=False (SB3's meaning): no cut is recorded at all
+    off = TransferReplayBuffer(64, env.observation_space, env.action_space, device="cpu",
+                               handle_timeout_termination=False)
+    _add(off, st, slice(0, K))
+    assert st["timeout"].any() and not off.transfer_timeouts.any() and off.transfer_timeouts.shape == (K,)
+
+
+def test_default_device_and_parameter_errors():
+    from stable_baselines3.common.utils import get_device
+
+    env = gym.make("CartPole-v1")
+    buf = TransferReplayBuffer(16, env.observation_space, env.action_space)
+    assert buf.device == get_device("auto") and buf.transfer_fraction == 0.25 and buf.transfer_size is None
+    assert buf.n_transferred == 0 and buf.transfer_observations.shape == (0, 4)
+
+    def make(**kw):
+        return TransferReplayBuffer(16, env.observation_space, env.action_space, device="cpu", **kw)
+
+    with pytest.raises(ValueError, match=re.escape(
+            "The 'transfer_fraction' parameter of TransferReplayBuffer must be in [0.0, 1.0]. Got 1.5 instead.")):
+        make(transfer_fraction=1.5)
+    with pytest.raises(ValueError, match=re.escape("The 'transfer_size' parameter of TransferReplayBuffer must be")):
+        make(transfer_size=0)
+    with pytest.raises(TypeError, match=re.escape("The 'random_state' parameter of TransferReplayBuffer must be")):
+        make(random_state="seed")
+    assert make(transfer_fraction=0.0).transfer_fraction == 0.0 and make(transfer_fraction=1.0).transfer_fraction == 1.0
