@@ -25,6 +25,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -39,8 +40,7 @@ MODULES: dict[str, list[str]] = {
                       "tests/agents/test_trlspi_wiring.py"],
     "mapping/inter_task": ["tests/mapping/test_inter_task.py", "tests/mapping/test_inter_task_wiring.py",
                            "tests/mapping/test_variants.py"],
-    "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py",
-                         "tests/mapping/test_posterior.py", "tests/mapping/test_inter_task.py"],
+    "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py"],
     # (with all of test_sb3.py selected, mutmut's instrumented stats run failed (exit 1,
     # not investigated); its buffer tests are what exercises TransferReplayBuffer)
     "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "-k", "transfer or late_batch"],
@@ -167,8 +167,23 @@ def _counts(statuses: dict[str, str]) -> dict[str, int]:
     return counts
 
 
+def _run_until(cmd: list[str], cwd: Path, env: dict[str, str], deadline: float | None) -> int:
+    """Run ``cmd``; at ``deadline`` (time.monotonic) interrupt it as Ctrl-C would (mutmut
+    then stops its workers and keeps the results it has)."""
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env)
+    try:
+        return proc.wait(timeout=None if deadline is None else max(1.0, deadline - time.monotonic()))
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        try:
+            return proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            return proc.wait()
+
+
 def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | None = None,
-        nice: int = 19) -> dict[str, object]:
+        nice: int = 19, budget_min: float | None = None) -> dict[str, object]:
     work = _prepare(module, fresh)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
@@ -176,17 +191,22 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
     cpu0 = os.times()
     prefixes = [_mutant_prefix(module, f) for f in functions or []]
 
-    def mutmut(mode: str, names: list[str]) -> int:
+    start = time.monotonic()
+    deadline = None if budget_min is None else start + 60.0 * budget_min
+
+    def mutmut(mode: str, names: list[str], until: float | None) -> int:
         cmd = ["nice", "-n", str(nice), sys.executable, str(Path(__file__).resolve()), mode, "run",
                "--max-children", str(max_children), *names]
-        return subprocess.run(cmd, cwd=work, env=env).returncode
+        return _run_until(cmd, work, env, until)
 
     # 1. each mutant against the tests mutmut associates with its function (fast); 2. the
-    # survivors again against every selected test of those tests' files (see the docstring)
-    exit1 = mutmut("--mutmut-cli", [p + "*" for p in prefixes])
+    # survivors again against every selected test of those tests' files (see the docstring).
+    # With a budget, the first pass gets 70 % of it (mutants it does not reach stay "not checked").
+    exit1 = mutmut("--mutmut-cli", [p + "*" for p in prefixes],
+                   None if deadline is None else start + 0.7 * (deadline - start))
     first = _statuses(work)
     survivors = sorted(k for k, v in first.items() if v == "survived" and (not prefixes or k.startswith(tuple(prefixes))))
-    exit2 = mutmut("--mutmut-cli-widened", survivors) if survivors else 0
+    exit2 = mutmut("--mutmut-cli-widened", survivors, deadline) if survivors else 0
     wall = time.perf_counter() - t0
     cpu1 = os.times()
     cpu = (cpu1.children_user - cpu0.children_user) + (cpu1.children_system - cpu0.children_system)
@@ -208,7 +228,7 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
              "score_killed": killed / total if total else float("nan"),
              "survived": sorted(k for k, v in tested.items() if v == "survived"),
              "no_tests": sorted(k for k, v in tested.items() if v == "no tests"),
-             "survived_first_pass": len(survivors), "wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
+             "survived_first_pass": len(survivors), "budget_min": budget_min, "wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
              "mutmut_exit": [exit1, exit2]}
     (work / "score.json").write_text(json.dumps(score, indent=2) + "\n")
     print(f"| {module} | {total} | {killed} | {timeouts} | {score['score_killed']:.1%} | {counts} | "
@@ -229,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
                              "'TrLSPI._learn' 'transfer_predictions')")
     parser.add_argument("--max-children", type=int, default=1,
                         help="parallel mutants (default 1: the machine's 2 cores are shared)")
+    parser.add_argument("--budget-min", type=float, default=None,
+                        help="stop after this many minutes of wall time (unreached mutants stay 'not checked')")
     parser.add_argument("--nice", type=int, default=19, help="niceness of mutmut (default 19, the lowest priority)")
     args = parser.parse_args(argv)
     modules = args.modules or DEFAULT_ORDER
@@ -237,7 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown module(s) {unknown}; known: {sorted(MODULES)}")
     print("| module | tested | killed | timeout | killed/tested | statuses | wall | CPU |\n|---|---|---|---|---|---|---|---|")
     for m in modules:
-        run(m, fresh=args.fresh, max_children=args.max_children, functions=args.functions, nice=args.nice)
+        run(m, fresh=args.fresh, max_children=args.max_children, functions=args.functions, nice=args.nice,
+            budget_min=args.budget_min)
     return 0
 
 
