@@ -8,13 +8,14 @@ its way to ``mapping.transfer``.
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from gym_transfer import collect_transitions
+from gym_transfer import Transitions, collect_transitions
 from gym_transfer.agents import LSPI, PolynomialBasis, TrLSPI, evaluate
 from gym_transfer.mapping import HandCodedMapping, InterTaskMapping
 
@@ -205,3 +206,82 @@ def test_acting_delegates_to_the_fitted_lspi(setup):
     np.testing.assert_array_equal(agent.predict(x)[0], q.argmax(axis=1))
     np.testing.assert_allclose(agent.q_values(x[0]), q[0], rtol=1e-12)  # one row: (2,), not (1, 2)
     assert agent.predict(x[0])[0] == q[0].argmax() and agent.predict(x)[1] is None
+
+
+# ---------------------------------------- what learn records (from mutmut's survivors)
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN (the diagnostics' missing entries)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return (np.isnan(a) and np.isnan(b)) or a == b
+    return bool(np.array_equal(a, b)) if not isinstance(a, dict) else a.keys() == b.keys() and all(
+        _same(a[k], b[k]) for k in a)
+
+
+def test_learn_records_its_diagnostics_times_and_convergence(setup):
+    from gym_transfer.env_protocol import sampling_bounds
+    from gym_transfer.mapping.diagnostics import diagnostics
+
+    env, mapping, source = setup
+    t0 = time.perf_counter()
+    agent = TrLSPI(env, mapping, source_samples=source, n_transfer=200, random_state=0, **SMALL).learn()
+    wall = time.perf_counter() - t0
+    expected = {**diagnostics(mapping, agent.transferred_, source=agent.source_used_, bounds=sampling_bounds(env)),
+                "n_mixed": 0}
+    assert _same(agent.diagnostics_, expected)
+    assert np.isfinite(agent.diagnostics_["box_spread_mean"])  # the env's bounds were passed
+    assert agent.n_mixed_ == 0
+    assert (agent.n_iter_, agent.converged_) == (agent.lspi_.n_iter_, agent.lspi_.converged_)
+    assert 0 < agent.transfer_time_ and 0 < agent.lspi_time_ and agent.transfer_time_ + agent.lspi_time_ <= wall
+
+
+def test_too_few_source_samples_warn_once_with_the_counts(setup):
+    env, mapping, source = setup
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        TrLSPI(env, mapping, source_samples=source[:120], n_transfer=300, random_state=0, **SMALL).learn()
+    mine = [w for w in caught if "TrLSPI:" in str(w.message)]
+    assert len(mine) == 1 and mine[0].category is UserWarning and mine[0].filename == __file__
+    assert str(mine[0].message) == (
+        "TrLSPI: n_transfer=300 needs 300 source samples but only 120 were given, so LSPI learns from 120 "
+        "samples, not 300. Pass more source samples or set n_transfer <= 120.")
+    # with mix_fraction the count includes the mixed samples; with exactly enough: no warning
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        TrLSPI(env, mapping, source_samples=source[:100], n_transfer=200, mix_fraction=0.25, random_state=0,
+               **SMALL).learn()
+        exact = TrLSPI(env, mapping, source_samples=source[:150], n_transfer=200, mix_fraction=0.25,
+                       random_state=0, **SMALL).learn()
+    mine = [str(w.message) for w in caught if "TrLSPI:" in str(w.message)]
+    assert mine == ["TrLSPI: n_transfer=200 needs 150 source samples but only 100 were given, so LSPI learns "
+                    "from 150 samples, not 200. Pass more source samples or set n_transfer <= 150."]
+    assert exact.source_used_ == source[:150] and len(exact.transferred_) == 200
+
+
+class _WrongTask:
+    """A mapping that passes TrLSPI's checks but transfers into the wrong task: samples of
+    another observation width, of other action values, or no Transitions at all."""
+
+    def __init__(self, inner, how):
+        self._inner, self._how = inner, how
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    def transfer(self, source, *args, **kwargs):
+        t = self._inner.target_[: len(source)]
+        if self._how == "array":
+            return t.triplets()
+        fields = {k: getattr(t, k) for k in ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")}
+        if self._how == "width":
+            fields["obs"], fields["next_obs"] = t.obs[:, :2], t.next_obs[:, :2]
+            return Transitions(**fields, action_values=t.action_values)
+        return Transitions(**fields, action_values=t.action_values * 2)
+
+
+@pytest.mark.parametrize("how", ["width", "actions", "array"])
+def test_a_transfer_into_another_task_is_refused(setup, how):
+    env, mapping, source = setup
+    agent = TrLSPI(env, _WrongTask(mapping, how), source_samples=source, n_transfer=50, random_state=0, **SMALL)
+    with pytest.raises(RuntimeError, match=r"^mapping\.transfer did not return Transitions of the target env\.$"):
+        agent.learn()
+    assert agent.lspi_ is None
