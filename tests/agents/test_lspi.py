@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import gymnasium as gym
@@ -126,3 +127,76 @@ def test_save_load_round_trip(tmp_path):
         LSPI.load(tmp_path / "bad.npz")
     with pytest.raises(ValueError, match="'env' parameter of LSPI.load must be like the saved one"):
         LSPI.load(path, env=gym.make("CartPole-v1"))
+
+
+# ------------------------------------ the iteration itself (from mutmut's survivors)
+def _capped(env, t, m, w0=None, **kw):
+    """LSPI stopped after m iterations: the policy-iteration weights w_m."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return LSPI(env, OneHotBasis(8), gamma=0.9, max_iter=m, **kw).fit(t, initial_weights=w0).weights_
+
+
+@pytest.mark.parametrize("tol", [0.0, 1e-6, 0.1])
+def test_iterations_deltas_and_stopping_rule_follow_the_iterates(tol):
+    """delta_history_[i] = ‖w_{i+1} − w_i‖ of the iterates (read off fits capped at i + 1
+    iterations), and the fit stops at the first i with ‖Δw‖ ≤ tol · max(1, ‖w_i‖). On
+    this chain ‖w‖ reaches ~18, so tol=0.1 stops one iteration earlier than with the
+    unscaled rule (measured: 3 iterations against 4). tol=0 stops only on an exact repeat
+    (the last delta is 0.0: the greedy policy no longer changes)."""
+    env = gym.wrappers.TimeLimit(ChainWalk(8, (2, 5)), max_episode_steps=50)
+    t = collect_transitions(env, 400, seed=0)
+    agent = LSPI(env, OneHotBasis(8), gamma=0.9, tol=tol).fit(t)
+    iterates = [np.zeros(16)] + [_capped(env, t, m) for m in range(1, agent.n_iter_ + 1)]
+    deltas = [float(np.linalg.norm(b - a)) for a, b in zip(iterates[:-1], iterates[1:], strict=True)]
+    np.testing.assert_allclose(agent.delta_history_, deltas, rtol=1e-12, atol=1e-12)
+    stops = [d <= tol * max(1.0, float(np.linalg.norm(w))) for d, w in zip(deltas, iterates[:-1], strict=True)]
+    assert agent.converged_ and stops[-1] and not any(stops[:-1])
+    assert agent.n_iter_ == (4 if tol < 0.01 else 3)
+    np.testing.assert_array_equal(agent.weights_, iterates[-1])
+    # initial_weights: one iteration from w_1 is the second iteration from zero
+    np.testing.assert_allclose(_capped(env, t, 1, w0=iterates[1]), iterates[2], rtol=1e-12, atol=1e-12)
+
+
+def test_iterations_are_logged_to_an_sb3_logger_and_the_warning_says_why():
+    class Recorder:
+        def __init__(self):
+            self.calls = []
+
+        def record(self, key, value):
+            self.calls.append((key, value))
+
+        def dump(self, step=0):
+            self.calls.append(("dump", step))
+
+    env = gym.wrappers.TimeLimit(ChainWalk(8, (2, 5)), max_episode_steps=50)
+    t = collect_transitions(env, 400, seed=0)
+    log = Recorder()
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        agent = LSPI(env, OneHotBasis(8), gamma=0.9, max_iter=2).set_logger(log).fit(t)
+    expected = []
+    for i, d in enumerate(agent.delta_history_, start=1):
+        expected += [("lspi/delta_w", d), ("lspi/iteration", i), ("dump", i)]
+    assert log.calls == expected and len(expected) == 6
+    assert [str(w.message) for w in rec] == [
+        f"LSPI did not converge in max_iter=2 iterations (last ‖Δw‖ = {agent.delta_history_[-1]:.3g}); the policy "
+        "may be cycling. Increase max_iter or tol, or use more samples."]
+    assert rec[0].filename == __file__
+
+
+def test_initial_weights_errors():
+    env = _chain()
+    t = collect_transitions(env, 50, seed=0)
+    msg = "The 'initial_weights' parameter of LSPI must be finite, of shape (8,). Got 'shape (7,)' instead."
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        LSPI(env, OneHotBasis(4)).fit(t, initial_weights=np.zeros(7))
+    with pytest.raises(ValueError, match=re.escape(msg.replace("(7,)'", "(8,)'"))):
+        LSPI(env, OneHotBasis(4)).fit(t, initial_weights=np.r_[np.zeros(7), np.inf])
+    w0 = np.arange(8.0).reshape(4, 2)  # any shape with 8 entries is taken flat
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = LSPI(env, OneHotBasis(4), max_iter=1).fit(t, initial_weights=w0)
+        b = LSPI(env, OneHotBasis(4), max_iter=1).fit(t, initial_weights=w0.ravel())
+    np.testing.assert_array_equal(a.weights_, b.weights_)
+    assert a.delta_history_ == [pytest.approx(float(np.linalg.norm(a.weights_ - w0.ravel())), rel=1e-12)]
