@@ -67,13 +67,15 @@ PAIRS = ("psu-to-psu", "psu-to-psu-transformed", "cartpole-to-psu")
 PAIR_LABELS = {"psu-to-psu": "(a) PSU → PSU", "psu-to-psu-transformed": "(b) PSU → PSU transformed",
                "cartpole-to-psu": "(c) CartPole → PSU"}
 MODES = ("simulate", "nearest")
-ARMS = ("learned", "comparator", "exact", "wrong")
+ARMS = ("learned", "comparator", "exact", "wrong", "contracted")
 ARM_LABELS = {"learned": "learned χ (dynamics-consistent)", "comparator": "T ∘ χ* (reference, χ's symmetry)",
-              "exact": "T′ ∘ χ* (reference, other symmetry)", "wrong": "T ∘ χ* ∘ (source θ flipped)"}
+              "exact": "T′ ∘ χ* (reference, other symmetry)", "wrong": "T ∘ χ* ∘ (source θ flipped)",
+              "contracted": "T ∘ χ* with χ's spread"}
 #: ratio name -> (numerator arm, label); the denominator is always the comparator
 RATIOS = {"efficiency": ("learned", "learned χ ÷ T∘χ* (the efficiency)"),
           "control_exact": ("exact", "exact control T′∘χ* ÷ T∘χ*"),
-          "control_wrong": ("wrong", "wrong control T∘χ*∘R ÷ T∘χ*")}
+          "control_wrong": ("wrong", "wrong control T∘χ*∘R ÷ T∘χ*"),
+          "control_contracted": ("contracted", "T∘χ* with χ's spread ÷ T∘χ*")}
 THETA = 2  # the pole angle's index in both source tasks (PoleSwingUp and CartPole: x, ẋ, θ, θ̇)
 N_HELD = 2000
 N_EVAL = 10
@@ -168,9 +170,9 @@ def fit_one(pair: TaskPair, seed: int, head: str, learner: str) -> dict[str, Any
 
 
 def arms(pair: TaskPair, fit: dict[str, str]) -> tuple[dict[str, HandCodedMapping], str, Any]:
-    """The four mappings of a (pair, seed), each fitted on the seed's target pool ("nearest")."""
+    """The mappings of a (pair, seed) (:data:`ARMS`), each fitted on the seed's target pool ("nearest")."""
     src_env, tgt_env = pair.make_source(), pair.make_target()
-    _, target = pair.collect(int(fit["seed"]))
+    source, target = pair.collect(int(fit["seed"]))
     ref = pair.reference_mapping(src_env, tgt_env)
     assert ref is not None
     group = pair.symmetry_group(tgt_env)
@@ -186,7 +188,16 @@ def arms(pair: TaskPair, fit: dict[str, str]) -> tuple[dict[str, HandCodedMappin
     wrong = HandCodedMapping(comparator.state_matrix_ @ flip, comparator.action_map_,
                              source=ref.source_action_values_, target=ref.target_action_values_,
                              state_offset=comparator.state_offset_, name="wrong")
-    maps = {"learned": learned, "comparator": comparator, "exact": other.compose(ref), "wrong": wrong}
+    # T∘χ* with the learned χ's spread: each target dimension contracted (or stretched) about the
+    # mean mapped state by the ratio of χ's mapped-state std to T∘χ*'s, over the seed's fit samples
+    Yl, Yc = learned.map_states(source.obs), comparator.map_states(source.obs)
+    ratio = Yl.std(axis=0) / np.maximum(Yc.std(axis=0), 1e-12)
+    mu = Yc.mean(axis=0)
+    contracted = HandCodedMapping(ratio[:, None] * comparator.state_matrix_, comparator.action_map_,
+                                  source=ref.source_action_values_, target=ref.target_action_values_,
+                                  state_offset=ratio * (comparator.state_offset_ - mu) + mu, name="contracted")
+    maps = {"learned": learned, "comparator": comparator, "exact": other.compose(ref), "wrong": wrong,
+            "contracted": contracted}
     return {k: m.fit(target=target) for k, m in maps.items()}, best.name, tgt_env
 
 
@@ -355,11 +366,13 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
         "A seed's value is its mean over the replicates; the ratios are of means (or IQMs) over seeds, with a "
         "paired 95 % BCa bootstrap over seeds. The **exact** control is an exactly right mapping in place of χ "
         "(what a perfect learner gets under LSPI's noise); the **wrong** control keeps χ*'s state distribution "
-        "but breaks every sample's correspondence (source pole angle flipped).", "",
+        "but breaks every sample's correspondence (source pole angle flipped); **T∘χ* with χ's spread** is the "
+        "exact mapping with each target dimension scaled about its mean by the learned χ's spread (std of "
+        "its mapped states ÷ T∘χ*'s, over the seed's fit samples): it isolates what χ's contraction alone costs.",
+        "",
         "## Ratios to T ∘ χ* (goal: efficiency ≥ 0.9)", "",
-        "| pair | TrLSPI mode | seeds × reps | efficiency: learned ÷ T∘χ*, mean | IQM | exact control, mean | IQM "
-        "| wrong control, mean | IQM |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| pair | TrLSPI mode | seeds × reps | " + " | ".join(f"{RATIOS[r][1]}: mean | IQM" for r in RATIOS) + " |",
+        "| --- | --- | --- |" + " --- | --- |" * len(RATIOS),
     ]
     idx = {(r["pair"], r["mode"], r["ratio"], r["statistic"]): r for r in table}
     for pair in PAIRS:
@@ -403,8 +416,10 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
 
     fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), sharey="row")
     idx = {(r["pair"], r["mode"], r["ratio"], r["statistic"]): r for r in table}
-    colors = {"efficiency": "tab:blue", "control_exact": "tab:green", "control_wrong": "tab:red"}
-    arm_colors = {"learned": "tab:blue", "comparator": "black", "exact": "tab:green", "wrong": "tab:red"}
+    colors = {"efficiency": "tab:blue", "control_exact": "tab:green", "control_wrong": "tab:red",
+              "control_contracted": "tab:orange"}
+    arm_colors = {"learned": "tab:blue", "comparator": "black", "exact": "tab:green", "wrong": "tab:red",
+                  "contracted": "tab:orange"}
     x = np.arange(len(MODES))
     for j, pair in enumerate(PAIRS):
         ax = axes[0, j]
@@ -417,7 +432,8 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
                 pts.append(v)
                 err[0].append(v - lo if math.isfinite(lo) else 0)
                 err[1].append(hi - v if math.isfinite(hi) else 0)
-            ax.bar(x + (i - 1) * 0.26, pts, 0.26, yerr=err, capsize=3, color=colors[name], label=RATIOS[name][1])
+            w = 0.8 / len(RATIOS)
+            ax.bar(x + (i - (len(RATIOS) - 1) / 2) * w, pts, w, yerr=err, capsize=3, color=colors[name], label=RATIOS[name][1])
         ax.axhline(1.0, color="gray", lw=1)
         ax.axhline(0.9, color="tab:green", lw=1, ls="--", label="goal 0.9")
         ax.set_xticks(x)
@@ -429,7 +445,8 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
         ax = axes[1, j]
         for i, arm in enumerate(ARMS):
             vals = [steps.get((pair, m, arm), (math.nan,) * 4) for m in MODES]
-            ax.bar(x + (i - 1.5) * 0.2, [v[0] for v in vals], 0.2,
+            w = 0.8 / len(ARMS)
+            ax.bar(x + (i - (len(ARMS) - 1) / 2) * w, [v[0] for v in vals], w,
                    yerr=[[v[0] - v[1] if math.isfinite(v[1]) else 0 for v in vals],
                          [v[2] - v[0] if math.isfinite(v[2]) else 0 for v in vals]],
                    capsize=3, color=arm_colors[arm], label=ARM_LABELS[arm])
