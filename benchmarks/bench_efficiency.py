@@ -308,8 +308,11 @@ def aggregate(args: argparse.Namespace) -> None:
     global OUT, FITS
     OUT, FITS = Path(args.out), Path(args.out) / FITS.name
     fits, runs = load_runs()
-    learner = args.learner_rev or fits[-1]["learner_rev"]
-    fits = [f for f in fits if f["learner_rev"] == learner]
+    # per pair, the newest learner revision fitted for it (or the one asked for)
+    newest = {f["pair"]: f["learner_rev"] for f in fits}
+    fits = [f for f in fits if f["learner_rev"] == (args.learner_rev or newest[f["pair"]])]
+    learner = ", ".join(f"{PAIR_LABELS[p]} `{newest[p]}`" for p in PAIRS if p in newest) if not args.learner_rev \
+        else f"`{args.learner_rev}`"
     digests = {digest(f) for f in fits}
     runs = [r for r in runs if r["mapping_digest"] in digests]
     commits = sorted({r["commit"] for r in runs} | {f["commit"] for f in fits})
@@ -335,7 +338,7 @@ def aggregate(args: argparse.Namespace) -> None:
                                   "ci_low": lo, "ci_high": hi, "n_seeds": len(seeds), "reps_per_seed": len(reps),
                                   "numerator_mean_steps": float(M[arm].mean()),
                                   "comparator_mean_steps": float(M["comparator"].mean()), "label": label,
-                                  "learner_rev": learner})
+                                  "learner_rev": newest.get(pair, "")})
     if not table:
         raise SystemExit("no complete (pair, mode) yet")
     with (OUT / "efficiency.csv").open("w", newline="") as f:
@@ -357,12 +360,12 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
     cpu_runs = sum(float(r["cpu_s"]) for r in runs)
     lines = [
         "# Transfer efficiency of the dynamics-consistent mapping (benchmarks/bench_efficiency.py)", "",
-        f"Learner: `fit_mapping(method=\"dynamics\")` at the last commit of gym_transfer/mapping `{learner}`; rows "
+        f"Learner: `fit_mapping(method=\"dynamics\")` at the last commit of its files: {learner}; rows "
         f"from commit(s) {', '.join(f'`{c}`' for c in commits)}. CPU: {cpu_fit / 60:.1f} min fitting "
         f"{len(fits)} mappings, {cpu_runs / 60:.1f} min in {len(runs)} TrLSPI runs (fit + evaluation).", "",
         "Per (pair, seed): χ fit once on the pair's 5,000 + 2,000 samples; T = the symmetry χ chose (assess's "
         "best_symmetry); then, on each of several held-out sets of 2,000 source samples (the pair's regime), "
-        "TrLSPI with four mappings on the same samples and seeds, 10 greedy evaluation episodes (cap 3,000). "
+        "TrLSPI with five mappings on the same samples and seeds, 10 greedy evaluation episodes (cap 3,000). "
         "A seed's value is its mean over the replicates; the ratios are of means (or IQMs) over seeds, with a "
         "paired 95 % BCa bootstrap over seeds. The **exact** control is an exactly right mapping in place of χ "
         "(what a perfect learner gets under LSPI's noise); the **wrong** control keeps χ*'s state distribution "
@@ -384,6 +387,21 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
                           idx[(pair, mode, r, s)]["ci_high"]) for r in RATIOS for s in ("mean", "iqm")]
             lines.append(f"| {PAIR_LABELS[pair]} | {mode} | {e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(cells) + " |")
+    lines += ["", "Against the goal, from the 95 % interval of the ratio of means: **shown** (interval above 0.9), "
+              "**not excluded** (it contains 0.9), **below** (interval below 0.9). The exact control says whether "
+              "this design can show it for a perfect mapping.", "",
+              "| pair | TrLSPI mode | learned χ: efficiency ≥ 0.9 | exact control ≥ 0.9 |", "| --- | --- | --- | --- |"]
+
+    def status(r: dict[str, Any]) -> str:
+        if not math.isfinite(r["ci_low"]):
+            return "–"
+        return "shown" if r["ci_low"] >= 0.9 else ("below" if r["ci_high"] < 0.9 else "not excluded")
+
+    for pair in PAIRS:
+        for mode in MODES:
+            if (pair, mode, "efficiency", "mean") in idx:
+                lines.append(f"| {PAIR_LABELS[pair]} | {mode} | {status(idx[(pair, mode, 'efficiency', 'mean')])} | "
+                             f"{status(idx[(pair, mode, 'control_exact', 'mean')])} |")
     lines += ["", "## Mean control steps per arm (mean over seeds of the per-seed means, 95 % bootstrap)", "",
               "| pair | TrLSPI mode | " + " | ".join(ARM_LABELS[a] for a in ARMS) + " |",
               "| --- | --- |" + " --- |" * len(ARMS)]
