@@ -431,6 +431,7 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), sharey="row")
     idx = {(r["pair"], r["mode"], r["ratio"], r["statistic"]): r for r in table}
@@ -451,15 +452,21 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
                 err[0].append(v - lo if math.isfinite(lo) else 0)
                 err[1].append(hi - v if math.isfinite(hi) else 0)
             w = 0.8 / len(RATIOS)
-            ax.bar(x + (i - (len(RATIOS) - 1) / 2) * w, pts, w, yerr=err, capsize=3, color=colors[name], label=RATIOS[name][1])
+            ax.errorbar(x + (i - (len(RATIOS) - 1) / 2) * w, pts, yerr=err, fmt="o", ms=7, capsize=4, lw=1.5,
+                        color=colors[name], label=RATIOS[name][1])
         ax.axhline(1.0, color="gray", lw=1)
         ax.axhline(0.9, color="tab:green", lw=1, ls="--", label="goal 0.9")
+        ax.set_yscale("log")
+        ax.yaxis.set_major_locator(matplotlib.ticker.FixedLocator([0.01, 0.03, 0.1, 0.3, 1, 3, 10, 30]))
+        ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlim(-0.5, len(MODES) - 0.5)
         ax.set_xticks(x)
         ax.set_xticklabels([f"TrLSPI {m}" for m in MODES])
         ax.set_title(PAIR_LABELS[pair])
         ax.grid(axis="y", alpha=0.3)
         if j == 0:
-            ax.set_ylabel("ratio of mean control steps\nto T ∘ χ* (95 % paired bootstrap)")
+            ax.set_ylabel("ratio of mean control steps to T ∘ χ*\n(log scale; 95 % paired bootstrap)")
         ax = axes[1, j]
         for i, arm in enumerate(ARMS):
             vals = [steps.get((pair, m, arm), (math.nan,) * 4) for m in MODES]
@@ -479,8 +486,8 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
     h1, l1 = axes[1, 0].get_legend_handles_labels()
     fig.legend(h0, l0, loc="upper center", ncol=4, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.955))
     fig.legend(h1, l1, loc="lower center", ncol=4, fontsize=9, frameon=False)
-    fig.suptitle("Transfer efficiency on 2,000 source samples: the learned χ against the reference composed with "
-                 "χ's symmetry, with an exact and a wrong control", fontsize=11)
+    fig.suptitle("Transfer efficiency on 2,000 source samples: the learned χ against the reference χ* composed with "
+                 "χ's symmetry T, and three controls", fontsize=11)
     fig.tight_layout(rect=(0, 0.05, 1, 0.92))
     fig.savefig(OUT / "efficiency.png", dpi=110)
     plt.close(fig)
