@@ -4,12 +4,13 @@ For one ``(pair, regime, learner)`` a transfer arm is compared with the *stronge
 baseline of its regime (the baseline of highest mean score over the grid), seed by seed,
 **at the same charged sample count**: the baseline's curve (score against n, where its
 charged count is n) is interpolated linearly at the transfer run's charged count; a
-charged count beyond the baseline's grid is not compared (NaN). With ``Δ_s(n)`` the
+charged count beyond the baseline's grid is not compared (NaN). The counts compared are
+those every paired seed has (a partly run grid is compared on its common counts). With ``Δ_s(n)`` the
 paired gap of seed s at raw count n:
 
-- **jumpstart**: ``Δ`` at the smallest n;
-- **asymptotic performance**: ``Δ`` at the largest n;
-- **total reward**: the mean of ``Δ_s(n)`` over the grid (the area between the two
+- **jumpstart**: ``Δ`` at the smallest n (NaN where it is not compared);
+- **asymptotic performance**: ``Δ`` at the largest n (NaN where it is not compared);
+- **total reward**: the mean of ``Δ_s(n)`` over the compared grid (the area between the two
   curves over the raw grid, divided by its width; the verdict statistic);
 - **transfer ratio**: ``Σ_n T_s(n) / Σ_n B_s(c_n)`` (the ratio of the areas under the
   curves);
@@ -160,12 +161,19 @@ def transfer_metrics(rows: Sequence[dict[str, Any]], pair: str, regime: str, lea
     seeds, t, bb = _paired(b, a, p.goal_task)
     gap = t - bb
     valid = ~np.isnan(gap)
-    per_seed = np.array([np.mean(g[v]) if v.any() else np.nan for g, v in zip(gap, valid, strict=True)])
-    n_seeds = int(np.sum(~np.isnan(per_seed)))
+    # the sample counts compared for *every* seed that has any comparison: a partly run
+    # grid (more counts for some seeds than for others) is compared on its common counts,
+    # so that each seed's total reward averages the same counts
+    has = valid.any(axis=1)
+    cols = valid[has].all(axis=0) if has.any() else np.zeros(gap.shape[1], dtype=bool)
+    if not cols.any():
+        has[:] = False
+    per_seed = np.full(gap.shape[0], np.nan)
+    per_seed[has] = gap[has][:, cols].mean(axis=1)
+    n_seeds = int(np.sum(has))
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.array([np.sum(tt[v]) / np.sum(bv[v]) if v.any() and np.sum(bv[v]) != 0 else np.nan
-                          for tt, bv, v in zip(t, bb, valid, strict=True)])
-
+        ratio = np.array([np.sum(tt[cols]) / np.sum(bv[cols]) if h and np.sum(bv[cols]) != 0 else np.nan
+                          for tt, bv, h in zip(t, bb, has, strict=True)])
     def time_to_threshold(curve: dict[str, np.ndarray]) -> float:
         mean = np.nanmean(_signed(curve["score"], p.goal_task), axis=0) if curve["score"].size else np.array([])
         thr = -p.threshold if p.goal_task else p.threshold
@@ -175,9 +183,10 @@ def transfer_metrics(rows: Sequence[dict[str, Any]], pair: str, regime: str, lea
     total, lo, hi = bootstrap_mean_ci(per_seed)
     out.update(
         n_seeds=n_seeds,
-        n_compared=int(valid.any(axis=0).sum()),
-        jumpstart=float(np.nanmean(gap[:, 0])) if valid[:, 0].any() else math.nan,
-        asymptotic=float(np.nanmean(gap[:, -1])) if valid[:, -1].any() else math.nan,
+        n_compared=int(cols.sum()),
+        compared_n=",".join(str(int(n)) for n in a["n"][cols]),
+        jumpstart=float(np.mean(gap[has, 0])) if n_seeds and cols[0] else math.nan,
+        asymptotic=float(np.mean(gap[has, -1])) if n_seeds and cols[-1] else math.nan,
         total_reward=total, total_reward_low=lo, total_reward_high=hi,
         transfer_ratio=float(np.nanmedian(ratio)) if np.any(~np.isnan(ratio)) else math.nan,
         time_to_threshold=time_to_threshold(a), baseline_time_to_threshold=time_to_threshold(b),

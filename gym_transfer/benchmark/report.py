@@ -16,7 +16,7 @@ from gym_transfer.benchmark.plots import arm_label, plot_aggregate, plot_pair
 __all__ = ["write_report", "verdict_markdown"]
 
 _METRIC_COLUMNS = (
-    "pair", "regime", "learner", "arm", "baseline", "n_seeds", "n_compared", "jumpstart", "asymptotic",
+    "pair", "regime", "learner", "arm", "baseline", "n_seeds", "n_compared", "compared_n", "jumpstart", "asymptotic",
     "total_reward", "total_reward_low", "total_reward_high", "transfer_ratio", "time_to_threshold",
     "baseline_time_to_threshold", "charged_min", "charged_max", "verdict",
 )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 from gym_transfer.benchmark import BenchmarkConfig
 from gym_transfer.benchmark.pairs import PAIRS, regimes_of
@@ -33,3 +34,24 @@ def test_one_style_per_arm_distinct_within_every_panel() -> None:
             for a, st in zip(arms, styles, strict=True):
                 assert seen.setdefault(a, st) == st
     assert arm_style("some-new-arm:learned") == arm_style("some-new-arm:learned")
+
+
+def test_a_partly_run_grid_is_compared_on_the_counts_every_seed_has() -> None:
+    from gym_transfer.benchmark.metrics import transfer_metrics
+
+    def row(arm: str, n: int, s: int, score: float) -> dict[str, object]:
+        return {"pair": "ip-to-cartpole", "regime": "episodic", "learner": "lspi", "arm": arm, "n_samples": n,
+                "seed": s, "kind": "transfer" if ":" in arm else "baseline", "charged_samples": n, "score": score,
+                "error": ""}
+
+    rows = []
+    for s in range(20):
+        for n in (500, 1000) + ((1500,) if s < 12 else ()):  # 1,500 run for 12 of the 20 seeds
+            rows.append(row("random-episodes", n, s, 100.0))
+            rows.append(row("eps-greedy", n, s, 10.0))
+            # +5 at the counts every seed has; −1,000 at the partly run count
+            rows.append(row("guided:reference", n, s, 105.0 if n < 1500 else -900.0))
+    m = transfer_metrics(rows, "ip-to-cartpole", "episodic", "lspi", "guided:reference")
+    assert m["n_seeds"] == 20 and m["n_compared"] == 2 and m["compared_n"] == "500,1000"
+    assert m["total_reward"] == 5.0 and m["verdict"] == "helps"
+    assert m["jumpstart"] == 5.0 and math.isnan(m["asymptotic"])
