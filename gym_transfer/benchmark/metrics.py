@@ -211,12 +211,17 @@ def verdict_table(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def aggregate(rows: Sequence[dict[str, Any]], regime: str, learner: str, pairs: Sequence[str]) -> dict[str, Any]:
     """IQM of the normalised mean score over the grid (score / cap; 1 − score / cap for goal
-    tasks) per arm family across ``pairs``, with stratified-bootstrap intervals, and each
-    transfer arm's probability of improvement over the strongest baseline (rliable).
+    tasks) per arm across ``pairs``, with stratified-bootstrap intervals, and each transfer
+    arm's probability of improvement over the strongest baseline (rliable).
 
-    Only seeds present for every pair and arm enter (rliable needs a full runs × tasks
-    matrix). Returns ``{"iqm": {arm: (point, low, high)}, "poi": {arm: (point, low,
-    high)}, "n_seeds": int, "pairs": [...]}``.
+    Only pairs whose baselines have at least :data:`MIN_SEEDS` seeds enter. Each arm is
+    aggregated over the entered pairs where it has at least :data:`MIN_SEEDS` seeds
+    (``"arm_pairs"``: a pair without a reference mapping has no reference arms), on the
+    seeds common to that arm and the baselines there (rliable needs a full runs × tasks
+    matrix); its probability of improvement is against the strongest baseline on *its*
+    pairs and seeds. Returns ``{"iqm": {arm: (point, low, high)}, "poi": {arm: (point,
+    low, high)}, "baseline": str | None, "n_seeds": int (fewest seeds of an arm),
+    "pairs": [...], "arm_pairs": {arm: [...]}, "arm_seeds": {arm: int}}``.
     """
     library, metrics = _rliable()
     arms = sorted({r["arm"] for r in rows if r["regime"] == regime and r["learner"] == learner
@@ -232,40 +237,54 @@ def aggregate(rows: Sequence[dict[str, Any]], regime: str, learner: str, pairs: 
             norm = c["score"] / cap
             if get_pair(p).goal_task:
                 norm = 1.0 - norm
-            per_arm[arm][p] = {int(s): float(np.nanmean(v)) for s, v in zip(c["seeds"], norm, strict=True)
-                               if not np.all(np.isnan(v))}
-    # arms and pairs with data; seeds common to all of them
-    used_pairs = [p for p in pairs if all(p in per_arm[a] for a in arms if ":" not in a)]
-    scores: dict[str, np.ndarray] = {}
-    common: set[int] | None = None
-    for arm in arms:
-        if not all(p in per_arm[arm] for p in used_pairs) or not used_pairs:
-            continue
-        s = set.intersection(*(set(per_arm[arm][p]) for p in used_pairs))
-        common = s if common is None else common & s
-    if not common:
-        return {"iqm": {}, "poi": {}, "n_seeds": 0, "pairs": used_pairs}
-    seeds = sorted(common)
-    for arm in arms:
-        if all(p in per_arm[arm] for p in used_pairs):
-            scores[arm] = np.array([[per_arm[arm][p][s] for p in used_pairs] for s in seeds])
+            seeds_p = {int(s): float(np.nanmean(v)) for s, v in zip(c["seeds"], norm, strict=True)
+                       if not np.all(np.isnan(v))}
+            if len(seeds_p) >= MIN_SEEDS:
+                per_arm[arm][p] = seeds_p
+    baselines = [a for a in arms if ":" not in a]
+    used_pairs = [p for p in pairs if baselines and all(p in per_arm[a] for a in baselines)]
+    empty: dict[str, Any] = {"iqm": {}, "poi": {}, "baseline": None, "n_seeds": 0, "pairs": used_pairs,
+                             "arm_pairs": {}, "arm_seeds": {}}
+    if not used_pairs:
+        return empty
+
+    def matrix(arm: str, on: list[str], seeds: list[int]) -> np.ndarray:
+        return np.array([[per_arm[arm][p][s] for p in on] for s in seeds])
+
+    def common_seeds(on: list[str], with_arms: list[str]) -> list[int]:
+        sets = [set(per_arm[a][p]) for a in with_arms for p in on]
+        return sorted(set.intersection(*sets)) if sets else []
+
     rs = np.random.RandomState(0)  # rliable takes a legacy RandomState
-    with _quiet_arch():
-        point, interval = library.get_interval_estimates(
-            scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=_REPS, random_state=rs
-        )
-    iqm = {a: (float(point[a][0]), float(interval[a][0, 0]), float(interval[a][1, 0])) for a in scores}
-    baselines = [a for a in scores if ":" not in a]
+    iqm: dict[str, tuple[float, float, float]] = {}
+    arm_pairs: dict[str, list[str]] = {}
+    arm_seeds: dict[str, int] = {}
+    base_seeds = common_seeds(used_pairs, baselines)
+    for arm in arms:
+        on = used_pairs if ":" not in arm else [p for p in used_pairs if p in per_arm[arm]]
+        seeds = base_seeds if ":" not in arm else common_seeds(on, [arm, *baselines])
+        if not on or len(seeds) < MIN_SEEDS:
+            continue
+        with _quiet_arch():
+            point, interval = library.get_interval_estimates(
+                {"x": matrix(arm, on, seeds)}, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=_REPS,
+                random_state=rs,
+            )
+        iqm[arm] = (float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0]))
+        arm_pairs[arm], arm_seeds[arm] = on, len(seeds)
+    if not any(a in iqm for a in baselines):
+        return {**empty, "iqm": iqm, "arm_pairs": arm_pairs, "arm_seeds": arm_seeds}
+    best = max((a for a in baselines if a in iqm), key=lambda a: iqm[a][0])
     poi: dict[str, tuple[float, float, float]] = {}
-    if baselines:
-        best = max(baselines, key=lambda a: iqm[a][0])
-        pairs_dict = {a: [scores[a], scores[best]] for a in scores if ":" in a}
-        if pairs_dict:
-            with _quiet_arch():
-                pt, iv = library.get_interval_estimates(
-                    pairs_dict, metrics.probability_of_improvement, reps=_REPS, random_state=rs
-                )
-            poi = {a: (float(np.ravel(pt[a])[0]), float(np.ravel(iv[a])[0]), float(np.ravel(iv[a])[1]))
-                   for a in pairs_dict}
-        return {"iqm": iqm, "poi": poi, "baseline": best, "n_seeds": len(seeds), "pairs": used_pairs}
-    return {"iqm": iqm, "poi": poi, "baseline": None, "n_seeds": len(seeds), "pairs": used_pairs}
+    for arm in iqm:
+        if ":" not in arm:
+            continue
+        on, seeds = arm_pairs[arm], common_seeds(arm_pairs[arm], [arm, best])
+        with _quiet_arch():
+            pt, iv = library.get_interval_estimates(
+                {"x": [matrix(arm, on, seeds), matrix(best, on, seeds)]}, metrics.probability_of_improvement,
+                reps=_REPS, random_state=rs,
+            )
+        poi[arm] = (float(np.ravel(pt["x"])[0]), float(np.ravel(iv["x"])[0]), float(np.ravel(iv["x"])[1]))
+    return {"iqm": iqm, "poi": poi, "baseline": best, "n_seeds": min(arm_seeds.values()), "pairs": used_pairs,
+            "arm_pairs": arm_pairs, "arm_seeds": arm_seeds}

@@ -177,6 +177,12 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
     return out
 
 
+def _agg_label(arm: str, res: dict[str, Any], n_pairs: int) -> str:
+    """The arm's name, with its own pair count where it covers fewer pairs than the panel."""
+    k = len(res.get("arm_pairs", {}).get(arm, res["pairs"]))
+    return arm_label(arm) if k == n_pairs else f"{arm_label(arm)}\n({k} of {n_pairs} pairs)"
+
+
 def plot_aggregate(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str]) -> tuple[Path, list[dict[str, Any]]]:
     """The aggregate figure across pairs; returns the path and the numbers plotted."""
     import matplotlib
@@ -198,7 +204,8 @@ def plot_aggregate(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str])
             pt, lo, hi = res["iqm"][a]
             color, marker = arm_style(a)
             ax.errorbar(pt, i, xerr=[[pt - lo], [hi - pt]], fmt=marker, color=color, capsize=3, ms=6)
-        ax.set_yticks(range(len(arms)), [arm_label(a) for a in arms], fontsize=7)
+        n_pairs = len(res["pairs"])
+        ax.set_yticks(range(len(arms)), [_agg_label(a, res, n_pairs) for a in arms], fontsize=7)
         ax.set_xlim(0, 1)
         ax.set_xlabel("IQM of normalised score (score / cap), 95 % CI", fontsize=8)
         ax.set_title(f"{res['regime']}, {_LEARNER_NAMES.get(res['learner'], res['learner'])}\n"
@@ -211,7 +218,7 @@ def plot_aggregate(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str])
             color, marker = arm_style(a)
             ax.errorbar(pt, i, xerr=[[pt - lo], [hi - pt]], fmt=marker, color=color, capsize=3, ms=6)
         ax.axvline(0.5, color="k", ls=":", lw=1)
-        ax.set_yticks(range(len(tarms)), [arm_label(a) for a in tarms], fontsize=7)
+        ax.set_yticks(range(len(tarms)), [_agg_label(a, res, n_pairs) for a in tarms], fontsize=7)
         ax.set_xlim(0, 1)
         ax.set_xlabel(f"P(transfer > {arm_label(res.get('baseline') or '-')})", fontsize=8)
         ax.grid(alpha=0.3)

@@ -55,3 +55,27 @@ def test_a_partly_run_grid_is_compared_on_the_counts_every_seed_has() -> None:
     assert m["n_seeds"] == 20 and m["n_compared"] == 2 and m["compared_n"] == "500,1000"
     assert m["total_reward"] == 5.0 and m["verdict"] == "helps"
     assert m["jumpstart"] == 5.0 and math.isnan(m["asymptotic"])
+
+
+def test_aggregate_takes_each_arm_over_its_own_pairs_and_skips_thin_pairs() -> None:
+    from gym_transfer.benchmark.metrics import aggregate
+
+    def row(pair: str, arm: str, s: int, score: float) -> dict[str, object]:
+        return {"pair": pair, "regime": "episodic", "learner": "lspi", "arm": arm, "n_samples": 500, "seed": s,
+                "kind": "transfer" if ":" in arm else "baseline", "charged_samples": 500, "score": score,
+                "error": ""}
+
+    rows = []
+    for pair, n_seeds in (("ip-to-cartpole", 20), ("mc-to-cartpole", 20), ("acrobot-to-cartpole", 5)):
+        for s in range(n_seeds):
+            rows += [row(pair, "random-episodes", s, 250.0), row(pair, "eps-greedy", s, 100.0),
+                     row(pair, "nearest:paper", s, 50.0 + s)]
+            if pair == "ip-to-cartpole":
+                rows.append(row(pair, "guided:reference", s, 400.0 + s))  # beats the baseline on every seed
+    agg = aggregate(rows, "episodic", "lspi", ["ip-to-cartpole", "mc-to-cartpole", "acrobot-to-cartpole"])
+    assert agg["pairs"] == ["ip-to-cartpole", "mc-to-cartpole"]  # 5 seeds: left out
+    assert agg["arm_pairs"]["guided:reference"] == ["ip-to-cartpole"]
+    assert agg["arm_pairs"]["nearest:paper"] == ["ip-to-cartpole", "mc-to-cartpole"]
+    assert agg["baseline"] == "random-episodes" and agg["arm_seeds"]["guided:reference"] == 20
+    assert agg["poi"]["guided:reference"][0] == 1.0 and agg["poi"]["nearest:paper"][0] == 0.0
+    assert agg["iqm"]["random-episodes"][0] == 0.5  # 250 / 500
