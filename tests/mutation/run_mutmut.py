@@ -44,17 +44,18 @@ MODULES: dict[str, list[str]] = {
     # (with all of test_sb3.py selected, mutmut's instrumented stats run failed (exit 1,
     # not investigated); its buffer tests are what exercises TransferReplayBuffer)
     "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "-k", "transfer or late_batch"],
-    "mapping/similarity": ["tests/mapping"],
+    "mapping/similarity": ["tests/mapping/test_similarity.py", "tests/mapping/test_variants.py"],
     "mapping/sparse_coding": ["tests/mapping/test_sparse_coding.py", "tests/mapping/test_inter_task_wiring.py"],
     "mapping/spgp": ["tests/mapping/test_spgp.py", "tests/mapping/test_inter_task_wiring.py"],
     "mapping/projection": ["tests/mapping/test_sparse_coding.py", "tests/mapping/test_inter_task_wiring.py"],
     "agents/lstdq": ["tests/agents/test_lstdq.py", "tests/agents/test_lspi.py"],
-    "agents/lspi": ["tests/agents/test_lspi.py", "tests/agents/test_basis_round_trip.py"],
+    "agents/lspi": ["tests/agents/test_lspi.py"],
     "agents/sarsa": ["tests/agents/test_sarsa.py", "tests/agents/test_sarsa_logic.py"],
     "agents/basis": ["tests/agents/test_basis.py", "tests/agents/test_basis_round_trip.py"],
     "agents/evaluation": ["tests/agents/test_evaluation.py"],
     "transitions": ["tests/test_transitions.py"],
-    "experiments/records": ["tests/experiments"],
+    "experiments/records": ["tests/experiments/test_records.py", "tests/experiments/test_report_synthetic.py",
+                            "tests/experiments/test_sweep_resume_false.py"],
 }
 #: The order of ``make mutation`` with no MODULES: highest risk first (issue 15).
 DEFAULT_ORDER = ["agents/trlspi", "mapping/inter_task", "sb3", "mapping/similarity", "agents/lstdq", "transitions"]
