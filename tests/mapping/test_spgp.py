@@ -101,3 +101,67 @@ def test_spgp_errors():
     gp = SparseGP(n_pseudo_inputs=2, max_iter=0).fit(np.arange(4.0)[:, None], np.arange(4.0))
     with pytest.raises(ValueError, match="width 1"):
         gp.predict(np.zeros((2, 3)))
+
+
+# --------------------------- the unoptimised fit against Snelson's formulas (issue 15)
+def _fitc_reference(X, y, Z, ls, sf2, sn2, Xs, jitter=1e-6):
+    """Snelson & Ghahramani's FITC predictive mean and variance (of a new noisy y), dense."""
+    def k(A, B):
+        d = ((A[:, None, :] - B[None, :, :]) / ls) ** 2
+        return sf2 * np.exp(-0.5 * d.sum(-1))
+
+    Kmm = k(Z, Z) + jitter * sf2 * np.eye(len(Z))
+    Knm, Ksm = k(X, Z), k(Xs, Z)
+    Qnn_diag = np.einsum("nm,mk,nk->n", Knm, np.linalg.inv(Kmm), Knm)
+    lam = sf2 - Qnn_diag + sn2
+    S = np.linalg.inv(Kmm + Knm.T @ (Knm / lam[:, None]))
+    mean = Ksm @ S @ (Knm.T @ (y / lam[:, None]))
+    Qss = np.einsum("nm,mk,nk->n", Ksm, np.linalg.inv(Kmm), Ksm)
+    var = sf2 - Qss + np.einsum("nm,mk,nk->n", Ksm, S, Ksm) + sn2
+    return mean, var
+
+
+@pytest.mark.parametrize("multi_output", ["shared", "independent"])
+def test_max_iter_0_is_snelsons_initialisation_and_predicts_by_fitc(multi_output):
+    """max_iter=0 keeps the initial hyperparameters (a random subset of the inputs as
+    pseudo-inputs, ℓ = half the range, a constant input dimension ℓ = 1, σ_f² = 1,
+    σ_n² = 0.25 + 1e-8), so predict can be checked against dense FITC formulas written
+    here: mean, std, un-standardisation, the per-output groups of "independent"."""
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.uniform(-2, 2, 40), rng.uniform(0, 10, 40), np.full(40, 7.0)])
+    Y = np.column_stack([np.sin(X[:, 0]) * 3 + 5, X[:, 1] ** 0.5 - 2])
+    gp = SparseGP(n_pseudo_inputs=6, max_iter=0, multi_output=multi_output, random_state=11).fit(X, Y)
+    assert gp.n_iter_ == 0 and gp.converged_
+    draw = np.random.default_rng(11)
+    P = 1 if multi_output == "shared" else 2
+    idx = np.stack([draw.choice(40, size=6, replace=False) for _ in range(P)])
+    np.testing.assert_array_equal(gp.pseudo_inputs_, X[idx])
+    span = X.max(0) - X.min(0)
+    np.testing.assert_allclose(gp.lengthscales_, np.tile([span[0] / 2, span[1] / 2, 1.0], (P, 1)), rtol=1e-12)
+    np.testing.assert_allclose(gp.signal_variance_, np.ones(P), rtol=1e-12)
+    np.testing.assert_allclose(gp.noise_variance_, np.full(P, 0.25 + 1e-8), rtol=1e-12)
+    np.testing.assert_allclose(gp.y_mean_, Y.mean(0), rtol=1e-12)
+    np.testing.assert_allclose(gp.y_scale_, Y.std(0), rtol=1e-12)
+    Xs = np.column_stack([rng.uniform(-2.5, 2.5, 9), rng.uniform(-1, 11, 9), np.full(9, 7.0)])
+    Ys = (Y - Y.mean(0)) / Y.std(0)
+    mean, std = gp.predict(Xs, return_std=True)
+    for j in range(2):
+        g = 0 if P == 1 else j
+        m_ref, v_ref = _fitc_reference(X, Ys[:, [j]], X[idx[g]], gp.lengthscales_[g], 1.0, 0.25 + 1e-8, Xs)
+        np.testing.assert_allclose(mean[:, j], m_ref[:, 0] * Y.std(0)[j] + Y.mean(0)[j], rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(std[:, j], np.sqrt(v_ref) * Y.std(0)[j], rtol=1e-6, atol=1e-8)
+    np.testing.assert_array_equal(gp.predict(Xs), mean)
+    # a 1-D target gives 1-D outputs, the same numbers as its 2-D column
+    one = SparseGP(n_pseudo_inputs=6, max_iter=0, multi_output=multi_output, random_state=11).fit(X, Y[:, 0])
+    m1, s1 = one.predict(Xs, return_std=True)
+    assert m1.shape == s1.shape == (9,)
+    two = SparseGP(n_pseudo_inputs=6, max_iter=0, random_state=11).fit(X, Y[:, :1])
+    np.testing.assert_allclose(m1, two.predict(Xs)[:, 0], rtol=1e-12)
+
+
+def test_more_pseudo_inputs_than_samples_and_a_constant_target():
+    X = np.linspace(0, 1, 5)[:, None]
+    gp = SparseGP(n_pseudo_inputs=50, max_iter=0, random_state=0).fit(X, np.full(5, 2.0))
+    assert gp.pseudo_inputs_.shape == (1, 5, 1)  # M = min(M, N)
+    assert gp.y_scale_.tolist() == [1.0]  # a constant target is not divided by 0
+    np.testing.assert_allclose(gp.predict(np.array([[0.5], [3.0]])), 2.0, atol=1e-12)
