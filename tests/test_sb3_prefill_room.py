@@ -43,8 +43,9 @@ def test_drop_writes_what_fits_and_says_what_was_dropped(batches):
     first, second = batches
     model = _dqn(buffer_size=150)
     prefill_replay_buffer(model, first)
-    with pytest.warns(UserWarning, match=r"dropped the last 50 of 100 transitions \(the replay buffer had room for 50: it held 100 of 150\)"):
+    with pytest.warns(UserWarning, match=r"dropped the last 50 of 100 transitions \(the replay buffer had room for 50: it held 100 of 150\)") as rec:
         assert prefill_replay_buffer(model, second, remainder="drop") == 50
+    assert [w.filename for w in rec] == [__file__]  # the user's line, not the package's
     buf = model.replay_buffer
     assert buf.size() == 150 and buf.full
     np.testing.assert_array_equal(buf.observations[:100, 0], first.obs)  # the first prefill kept

@@ -122,3 +122,13 @@ def test_lspi_logs_each_iteration_through_logging_and_an_sb3_logger(caplog, tmp_
                for r in caplog.records if r.levelno == logging.INFO)
     assert [step for step, _ in capture.rows] == list(range(1, agent.n_iter_ + 1))
     np.testing.assert_allclose([kv["lspi/delta_w"] for _, kv in capture.rows], agent.delta_history_)
+
+
+def test_sparse_gp_convergence_warning_points_at_the_callers_line():
+    from gym_transfer.exceptions import ConvergenceWarning
+    from gym_transfer.mapping.spgp import SparseGP
+
+    X = np.linspace(0, 1, 30)[:, None]
+    with pytest.warns(ConvergenceWarning, match=r"SparseGP stopped after max_iter=1 L-BFGS iterations") as rec:
+        SparseGP(n_pseudo_inputs=5, max_iter=1, random_state=0).fit(X, np.sin(6 * X[:, 0]))
+    assert [w.filename for w in rec] == [__file__]  # not contextlib's, nor the package's
