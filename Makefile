@@ -31,11 +31,12 @@ bench: $(STAMP)
 
 # Mutation testing (mutmut 3, the `mutation` extra), one core module at a time with only
 # that module's tests, under nice: far too slow for CI on 2 cores (minutes to an hour a
-# module). MODULES="agents/trlspi sb3" picks modules; results in build/mutation/<module>/
+# module). MODULES="agents/trlspi sb3" picks modules, MUTATION_ARGS="--functions TrLSPI._learn
+# --budget-min 20" some functions and a time limit; results in build/mutation/<module>/
 # (score.json; `mutmut results` there lists the survivors). See docs/testing.md.
 mutation: $(STAMP)
 	@$(PY) -c "import mutmut" 2>/dev/null || $(PY) -m pip install --quiet -c constraints.txt -e ".[mutation]"
-	$(PY) tests/mutation/run_mutmut.py $(MODULES)
+	$(PY) tests/mutation/run_mutmut.py $(MODULES) $(MUTATION_ARGS)
 
 # API reference from the numpydoc docstrings (Sphinx autodoc + numpydoc), warnings as
 # errors; docs/_build/html/index.html. The docs extra is installed on first use.

@@ -58,7 +58,8 @@ MODULES: dict[str, list[str]] = {
                             "tests/experiments/test_sweep_resume_false.py"],
 }
 #: The order of ``make mutation`` with no MODULES: highest risk first (issue 15).
-DEFAULT_ORDER = ["agents/trlspi", "mapping/inter_task", "sb3", "mapping/similarity", "agents/lstdq", "transitions"]
+DEFAULT_ORDER = ["mapping/inter_task", "mapping/transfer", "agents/trlspi", "agents/lspi", "agents/lstdq",
+                 "mapping/spgp", "mapping/similarity", "mapping/sparse_coding", "transitions", "sb3"]
 
 
 def _widen_to_test_files() -> None:
