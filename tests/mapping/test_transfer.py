@@ -1,6 +1,7 @@
 """gym_transfer.mapping.transfer: TransferOptions and the pure steps of Alg. 5's transfer."""
 
 import dataclasses
+import math
 import re
 import warnings
 
@@ -299,3 +300,51 @@ def test_transfer_predictions_pool_errors_name_the_caller():
     with pytest.raises(ValueError, match=re.escape(msg)):
         run(narrow)
     assert run(pool) == pool[:4]  # the same call with a valid pool: each row is its own nearest
+
+
+_MSG = "The '{}' parameter of Owner.transfer must be {}. Got {} instead."
+
+
+@pytest.mark.parametrize(
+    ("mode", "kwargs", "exc", "param", "expected", "got"),
+    [
+        ("teleport", {}, ValueError, "mode", "one of 'nearest', 'simulate'", "'teleport'"),
+        ("nearest", dict(actions="some"), ValueError, "actions", "one of 'decoded', 'all'", "'some'"),
+        ("nearest", dict(actions="all"), ValueError, "actions",
+         "'decoded' when mode='nearest' (a pool sample has one action)", "'all'"),
+        ("simulate", dict(actions="all", balance_actions=True), ValueError, "balance_actions",
+         "False when actions='all' (already balanced)", "True"),
+        ("nearest", dict(balance_actions=1), TypeError, "balance_actions", "a bool", "1"),
+        ("nearest", dict(replace="no"), TypeError, "replace", "a bool", "'no'"),
+        ("nearest", dict(k_nearest=0), ValueError, "k_nearest", "an int >= 1", "0"),
+        ("nearest", dict(k_nearest=3, replace=False), ValueError, "k_nearest", "1 when replace=False", "3"),
+        ("simulate", dict(replace=False), ValueError, "replace",
+         "left at its default when mode='simulate' (no pool look-up)", "False"),
+        ("simulate", dict(k_nearest=2), ValueError, "k_nearest",
+         "left at its default when mode='simulate' (no pool look-up)", "2"),
+        ("nearest", dict(std_quantile=0.5, max_std=2.0), ValueError, "max_std", "None when std_quantile is given", "2.0"),
+        ("nearest", dict(std_quantile=0.0), ValueError, "std_quantile", "in (0.0, 1.0]", "0.0"),
+        ("nearest", dict(max_std=math.inf), ValueError, "max_std", "in (0.0, inf)", "inf"),
+        ("nearest", dict(posterior="mode"), ValueError, "posterior", "one of 'mean', 'sample'", "'mode'"),
+        ("nearest", dict(posterior="sample", posterior_scale=-0.5), ValueError, "posterior_scale", "in [0.0, inf)",
+         "-0.5"),
+        ("nearest", dict(posterior_scale=0.5), ValueError, "posterior_scale", "left at 1.0 when posterior='mean'",
+         "0.5"),
+    ],
+)
+def test_every_option_error_is_exact(mode, kwargs, exc, param, expected, got):
+    with pytest.raises(exc, match="^" + re.escape(_MSG.format(param, expected, got)) + "$"):
+        TransferOptions.from_kwargs("Owner.transfer", mode, **kwargs)
+
+
+def test_options_at_their_boundaries_are_accepted_and_normalised():
+    opts = TransferOptions.from_kwargs("X", "nearest", std_quantile=1, balance_actions=np.bool_(False),
+                                       replace=np.bool_(False), k_nearest=np.int64(1))
+    assert opts.std_quantile == 1.0 and type(opts.std_quantile) is float
+    assert opts.balance_actions is False and opts.replace is False and type(opts.k_nearest) is int
+    zero = TransferOptions.from_kwargs("X", "simulate", actions="all", posterior="sample", posterior_scale=0)
+    assert zero.posterior_scale == 0.0 and type(zero.posterior_scale) is float and zero.actions == "all"
+    assert TransferOptions.from_kwargs("X", None, max_std=1e-9).max_std == 1e-9
+    assert TransferOptions.from_kwargs("X", "simulate").as_dict() == {
+        "actions": "decoded", "balance_actions": False, "replace": True, "k_nearest": 1, "std_quantile": None,
+        "max_std": None, "posterior": "mean", "posterior_scale": 1.0}
