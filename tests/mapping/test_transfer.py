@@ -317,7 +317,7 @@ _MSG = "The '{}' parameter of Owner.transfer must be {}. Got {} instead."
         ("nearest", dict(balance_actions=1), TypeError, "balance_actions", "a bool", "1"),
         ("nearest", dict(replace="no"), TypeError, "replace", "a bool", "'no'"),
         ("nearest", dict(k_nearest=0), ValueError, "k_nearest", "an int >= 1", "0"),
-        ("nearest", dict(k_nearest=3, replace=False), ValueError, "k_nearest", "1 when replace=False", "3"),
+        ("nearest", dict(k_nearest=2, replace=False), ValueError, "k_nearest", "1 when replace=False", "2"),
         ("simulate", dict(replace=False), ValueError, "replace",
          "left at its default when mode='simulate' (no pool look-up)", "False"),
         ("simulate", dict(k_nearest=2), ValueError, "k_nearest",
