@@ -10,6 +10,7 @@ the stored codes, the SPGP's training set, predict's standardise → GP → un-s
 
 from __future__ import annotations
 
+import math
 import re
 import warnings
 
@@ -271,3 +272,41 @@ def test_fit_times_convergence_keys_and_progress_line(capsys):
     quiet = _fit(source, target, verbose=0)
     assert "InterTaskMapping.fit" not in capsys.readouterr().err
     np.testing.assert_array_equal(quiet.pairs_, chi.pairs_)  # verbose changes what is printed only
+
+
+_PARAM = "The '{}' parameter of InterTaskMapping must be {}. Got {} instead."
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "param", "expected", "got"),
+    [
+        (dict(n_atoms=0), ValueError, "n_atoms", "an int >= 1", "0"),
+        (dict(beta=0.0), ValueError, "beta", "in (0.0, inf)", "0.0"),
+        (dict(sigma=math.inf), ValueError, "sigma", "in (0.0, inf)", "inf"),
+        (dict(c=-1.0), ValueError, "c", "in (0.0, inf)", "-1.0"),
+        (dict(sc_max_iter=0), ValueError, "sc_max_iter", "an int >= 1", "0"),
+        (dict(projection_solver="lars"), ValueError, "projection_solver", "one of 'cd', 'cvxpy'", "'lars'"),
+        (dict(metric=3), TypeError, "metric", "a metric name or a callable", "'int'"),
+        (dict(include_rewards=1), TypeError, "include_rewards", "a bool", "1"),
+        (dict(n_pseudo_inputs=0), ValueError, "n_pseudo_inputs", "an int >= 1", "0"),
+        (dict(gp_max_iter=-1), ValueError, "gp_max_iter", "an int >= 0", "-1"),
+        (dict(gp_multi_output="both"), ValueError, "gp_multi_output", "one of 'shared', 'independent'", "'both'"),
+        (dict(device="gpu0"), ValueError, "device", "a torch device such as 'cpu' or 'cuda'", "'gpu0'"),
+    ],
+)
+def test_every_parameter_error_is_exact_and_raised_at_fit(kwargs, exc, param, expected, got):
+    source, target = synthetic_pair(20, 20, seed=5)
+    chi = InterTaskMapping(**kwargs)  # scikit-learn convention: the constructor only stores
+    with pytest.raises(exc, match="^" + re.escape(_PARAM.format(param, expected, got)) + "$"):
+        chi.fit(source, target)
+    assert not hasattr(chi, "gp_")  # nothing fitted is left behind
+
+
+def test_parameter_boundaries_are_accepted():
+    source, target = synthetic_pair(30, 30, seed=6)
+    chi = _fit(source, target, gp_max_iter=0, include_rewards=np.bool_(True), n_atoms=3, metric="cosine")
+    assert chi.gp_.n_iter_ == 0 and chi.atoms_.shape[0] == 3
+    if not __import__("torch").cuda.is_available():
+        with pytest.raises(ValueError, match=re.escape(
+                _PARAM.format("device", "'cpu' on this machine (torch sees no CUDA device)", "'cuda'"))):
+            InterTaskMapping(device="cuda").fit(source, target)
