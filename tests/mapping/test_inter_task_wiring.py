@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from gym_transfer import Transitions
-from gym_transfer.exceptions import NotFittedError
+from gym_transfer.exceptions import ConvergenceWarning, NotFittedError
 from gym_transfer.mapping import InterTaskMapping
 from gym_transfer.mapping.spgp import SparseGP
 
@@ -310,3 +310,38 @@ def test_parameter_boundaries_are_accepted():
         with pytest.raises(ValueError, match=re.escape(
                 _PARAM.format("device", "'cpu' on this machine (torch sees no CUDA device)", "'cuda'"))):
             InterTaskMapping(device="cuda").fit(source, target)
+
+
+@pytest.mark.parametrize(
+    ("conv", "n_bad", "parts", "advice"),
+    [
+        ({"alg1_unify": False, "alg2_high_info": True, "alg3_projection": True, "alg4_spgp": True}, 0,
+         "Alg. 1 at sc_max_iter=5 outer iterations", "increase sc_max_iter for a converged χ (slower)"),
+        ({"alg1_unify": True, "alg2_high_info": True, "alg3_projection": True, "alg4_spgp": False}, 0,
+         "the SPGP at gp_max_iter=20 L-BFGS iterations", "increase gp_max_iter for a converged χ (slower)"),
+        ({"alg1_unify": True, "alg2_high_info": True, "alg3_projection": False, "alg4_spgp": True}, 7,
+         "Alg. 3 left 7 of 200 target samples short of its duality-gap tolerance (projection_solver='cvxpy' "
+         "solves them exactly)", "see projection_solver"),
+        ({"alg1_unify": True, "alg2_high_info": False, "alg3_projection": True, "alg4_spgp": False}, 0,
+         "Alg. 2 at sc_max_iter=5 outer iterations; the SPGP at gp_max_iter=20 L-BFGS iterations",
+         "increase sc_max_iter and gp_max_iter for a converged χ (slower)"),
+    ],
+)
+def test_the_convergence_warning_names_exactly_the_stages_that_stopped(fitted, conv, n_bad, parts, advice):
+    chi = fitted[2]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        chi._warn_not_converged(conv, n_bad, 200)
+    assert len(caught) == 1 and issubclass(caught[0].category, ConvergenceWarning)
+    assert str(caught[0].message) == (
+        f"InterTaskMapping.fit stopped before convergence: {parts}. χ depends on these caps: {advice}; converged_ "
+        "says which stage stopped. At the defaults, converging changed χ's predictions by about half as much as "
+        "another seed does (docs/mapping.md).")
+
+
+def test_no_convergence_warning_when_every_stage_converged(fitted):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fitted[2]._warn_not_converged(dict.fromkeys(("alg1_unify", "alg2_high_info", "alg3_projection", "alg4_spgp"),
+                                                    True), 0, 200)
+    assert caught == []
