@@ -105,3 +105,28 @@ def test_lstdq_shape_and_gamma_errors():
         BlockLSTDQ(np.ones((2, 1)), np.zeros(2, dtype=int), np.ones(2), np.ones((3, 1)), 1)
     with pytest.raises(ValueError, match=r"BlockLSTDQ needs actions in \[0, 1\)"):
         BlockLSTDQ(np.ones((2, 1)), np.array([0, 1]), np.ones(2), np.ones((2, 1)), 1)
+
+
+def test_matrices_against_the_formula_written_out():
+    """A = Φᵀ(Φ − γΦ′) + n·ridge·I and b = Φᵀr by explicit sums, for the dense and the
+    block form (which the test above only compares with each other)."""
+    rng = np.random.default_rng(1)
+    n, k, n_a, gamma, ridge = 60, 3, 2, 0.7, 0.05
+    psi, psi2 = rng.normal(size=(n, k)), rng.normal(size=(n, k))
+    a, a2 = rng.integers(n_a, size=n), rng.integers(n_a, size=n)
+    r = rng.normal(size=n)
+    absorbing = rng.random(n) < 0.3
+    Phi = action_blocks(psi, a, n_a)
+    Phi2 = action_blocks(psi2, a2, n_a) * ~absorbing[:, None]
+    A_ref = sum(np.outer(Phi[i], Phi[i] - gamma * Phi2[i]) for i in range(n)) + n * ridge * np.eye(k * n_a)
+    b_ref = sum(Phi[i] * r[i] for i in range(n))
+    for A, b in (lstdq_matrices(Phi, Phi2, r, gamma, ridge=ridge),
+                 BlockLSTDQ(psi, a, r, psi2, n_a, absorbing=absorbing, ridge=ridge).matrices(a2, gamma)):
+        np.testing.assert_allclose(A, A_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-12)
+    # and a second call with other next actions / gamma reuses nothing stale
+    sys_ = BlockLSTDQ(psi, a, r, psi2, n_a, absorbing=absorbing, ridge=ridge)
+    sys_.matrices(a2, gamma)
+    A2, _ = sys_.matrices(1 - a2, 0.3)
+    Phi2b = action_blocks(psi2, 1 - a2, n_a) * ~absorbing[:, None]
+    np.testing.assert_allclose(A2, Phi.T @ (Phi - 0.3 * Phi2b) + n * ridge * np.eye(k * n_a), rtol=1e-12, atol=1e-12)
