@@ -47,7 +47,7 @@ class ScriptedChain(gym.Env):
         return POS[[nxt]].copy(), r, False, False, {}
 
 
-def reference_q(log, n_episodes, n_actions, *, alpha, lam, gamma, cost, q_init, truncate_after=None):
+def reference_q(log, n_episodes, n_actions, *, alpha, lam, gamma, cost, q_init, truncate_after=None, greedy=True, choices=None):
     """Tabular on-line SARSA(λ), replacing traces, replaying the logged actions."""
     Q = np.full((3, n_actions), float(q_init))
     steps = iter(log)
@@ -57,7 +57,9 @@ def reference_q(log, n_episodes, n_actions, *, alpha, lam, gamma, cost, q_init, 
         s_logged, a = next(steps)
         assert s_logged == s
         q_s = Q[s].copy()
-        assert q_s[a] >= q_s.max() - 1e-9, "the agent's first action was not greedy"
+        assert not greedy or q_s[a] >= q_s.max() - 1e-9, "the agent's first action was not greedy"
+        if choices is not None:  # (was the action greedy, was there a tie) at the time it was taken
+            choices.append((q_s[a] >= q_s.max() - 1e-9, np.ptp(q_s) < 1e-9))
         while True:
             r = SCRIPT_REWARD[t] + 0.25 * a
             nxt = SCRIPT_NEXT[t]
@@ -75,7 +77,9 @@ def reference_q(log, n_episodes, n_actions, *, alpha, lam, gamma, cost, q_init, 
             else:
                 s_logged, a_next = next(steps)
                 assert s_logged == nxt
-                assert q_next[a_next] >= q_next.max() - 1e-9, "an action was not greedy"
+                assert not greedy or q_next[a_next] >= q_next.max() - 1e-9, "an action was not greedy"
+                if choices is not None:
+                    choices.append((q_next[a_next] >= q_next.max() - 1e-9, np.ptp(q_next) < 1e-9))
             delta += gamma * q_next[a_next]
             Q += alpha * delta * e
             if truncated:
@@ -160,3 +164,26 @@ def test_total_timesteps_stops_mid_episode():
     agent, _ = _agent(env)
     agent.learn(total_timesteps=6)
     assert agent.n_timesteps_ == 6 and agent.episode_lengths_ == [4, 2] and len(env.log) == 6
+
+
+def test_exploration_rate_and_random_tie_breaking():
+    """ε-greedy explores at rate ε (then uniformly), SARSA updates with the action it took,
+    and exact ties are broken at random, not always to action 0."""
+    env = ScriptedChain()
+    agent, p = _agent(env, seed=4, epsilon=0.5)
+    agent.learn(total_episodes=300)
+    choices = []
+    Q = reference_q(env.log, 300, 2, alpha=p["alpha"], lam=p["lambda_"], gamma=p["gamma"], cost=p["step_cost"],
+                    q_init=p["q_init"], greedy=False, choices=choices)
+    np.testing.assert_allclose(agent.q_values(POS[:, None]), Q, rtol=0, atol=1e-9)
+    # non-greedy choices (where Q had no tie) at rate ε/2 = 0.25: an exploring step picks
+    # the greedy action half the time. ~1,200 choices: standard error 0.013, ±0.06 > 4 of them
+    off = np.mean([not g for g, tie in choices if not tie])
+    assert len(choices) == 1200 and abs(off - 0.25) < 0.06, off
+    # ties: with q_init the same everywhere and ε = 0, the very first action is a fair coin
+    first = []
+    for seed in range(60):
+        e = ScriptedChain()
+        _agent(e, seed=seed, epsilon=0.0)[0].learn(total_timesteps=1)
+        first.append(e.log[0][1])
+    assert 15 <= sum(first) <= 45, sum(first)  # Binomial(60, ½): mean 30, sd 3.9
