@@ -345,3 +345,47 @@ def test_no_convergence_warning_when_every_stage_converged(fitted):
         fitted[2]._warn_not_converged(dict.fromkeys(("alg1_unify", "alg2_high_info", "alg3_projection", "alg4_spgp"),
                                                     True), 0, 200)
     assert caught == []
+
+
+def _relabelled(t: Transitions, action_values) -> Transitions:
+    return Transitions(obs=t.obs, actions=t.actions, rewards=t.rewards, next_obs=t.next_obs, terminated=t.terminated,
+                       truncated=t.truncated, action_values=action_values)
+
+
+def test_transfer_errors_are_exact(fitted):
+    import gymnasium as gym
+
+    import gym_transfer  # noqa: F401  (registers the envs)
+    from gym_transfer.mapping.transfer import TransferOptions
+
+    source, target, chi = fitted
+    pre = "The '{}' parameter of InterTaskMapping.transfer must be "
+    cases = [
+        (dict(source_transitions=_relabelled(source, [-2.0, 2.0])), ValueError, pre.format("source_transitions")
+         + "from a task with the action values of the fit's source ([-1.0, 1.0]). Got 'action_values=[-2.0, 2.0]' "
+         "instead."),
+        (dict(source_transitions=source, target_pool=_relabelled(target, [0.0, 1.0])), ValueError,
+         pre.format("target_pool") + "from a task with the action values of the fit's target ([-1.0, 1.0]). Got "
+         "'action_values=[0.0, 1.0]' instead."),
+        (dict(source_transitions=source, env=gym.make("gym_transfer/MountainCar-v0")), ValueError, pre.format("env")
+         + "a target env with the fit's action values [-1.0, 1.0]. Got '[-1.0, 0.0, 1.0]' instead."),
+        (dict(source_transitions=source, options={"replace": False}), TypeError, pre.format("options")
+         + "None or a TransferOptions. Got 'dict' instead."),
+        (dict(source_transitions=source, options=TransferOptions(), replace=False), ValueError, pre.format("options")
+         + f"None when transfer options are also given as keywords. Got {TransferOptions()!r} instead."),
+        (dict(source_transitions=source, mode="simulate", options=TransferOptions(k_nearest=2)), ValueError,
+         pre.format("k_nearest") + "left at its default when mode='simulate' (no pool look-up). Got 2 instead."),
+        (dict(source_transitions=source, mode="simulate"), ValueError, pre.format("env")
+         + "a target gymnasium.Env when mode='simulate'. Got None instead."),
+        (dict(source_transitions=source, random_state="x"), TypeError, pre.format("random_state")
+         + "None, a non-negative int or a numpy Generator. Got 'x' instead."),
+        (dict(source_transitions=source[:0]), ValueError, pre.format("source_transitions")
+         + "a Transitions with at least 1 samples. Got '0 samples' instead."),
+        (dict(source_transitions=target), ValueError, pre.format("source_transitions")
+         + "of triplet width 5 as in fit. Got 'width 7' instead."),
+    ]
+    for kwargs, exc, msg in cases:
+        with pytest.raises(exc, match="^" + re.escape(msg) + "$"):
+            chi.transfer(**kwargs)
+    # the options object with the keywords at their defaults is accepted, and equals them
+    assert chi.transfer(source, options=TransferOptions(replace=False)) == chi.transfer(source, replace=False)
