@@ -8,6 +8,7 @@ its way to ``mapping.transfer``.
 
 from __future__ import annotations
 
+import re
 import time
 import warnings
 
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 
 from gym_transfer import Transitions, collect_transitions
-from gym_transfer.agents import LSPI, PolynomialBasis, TrLSPI, evaluate
+from gym_transfer.agents import LSPI, NotFittedError, PolynomialBasis, TrLSPI, evaluate
 from gym_transfer.mapping import HandCodedMapping, InterTaskMapping
 
 pytestmark = pytest.mark.filterwarnings("ignore::gym_transfer.agents.ConvergenceWarning")
@@ -285,3 +286,43 @@ def test_a_transfer_into_another_task_is_refused(setup, how):
     with pytest.raises(RuntimeError, match=r"^mapping\.transfer did not return Transitions of the target env\.$"):
         agent.learn()
     assert agent.lspi_ is None
+
+
+class _NoSource(_WrongTask):
+    """The fitted mapping without its source_ (not part of the Mapping protocol)."""
+
+    def __getattr__(self, name):
+        if name == "source_":
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+
+def test_mapping_checks_are_exact(setup):
+    env, mapping, source = setup
+    with pytest.raises(NotFittedError, match="^" + re.escape(
+            "The mapping given to TrLSPI is not fitted yet. Call mapping.fit(source, target) first.") + "$"):
+        TrLSPI(env, InterTaskMapping(), source_samples=source, **SMALL).learn()  # checked at learn: fit later
+    with pytest.raises(ValueError, match="^" + re.escape(
+            "The 'mapping' parameter of TrLSPI must be fit for this target env (triplet width 9, action values "
+            "[0.0, 1.0]). Got 'a mapping fit for triplet width 9, action values [-1.0, 1.0]' instead.") + "$"):
+        TrLSPI(gym.make("CartPole-v1"), mapping, source_samples=source, basis=BASIS)
+    with pytest.raises(ValueError, match="^" + re.escape(
+            "The 'source_samples' parameter of TrLSPI must be given when the mapping keeps no source_. Got None "
+            "instead.") + "$"):
+        TrLSPI(env, _NoSource(mapping, "width"), **SMALL)
+    assert TrLSPI(env, _NoSource(mapping, "width"), source_samples=source, **SMALL).source_samples is source
+    with pytest.raises(ValueError, match="^" + re.escape(
+            "The 'source_samples' parameter of TrLSPI must be from the mapping's source task (triplet width 5, "
+            "action values [-1.0, 0.0, 1.0]). Got 'triplet width 9, action values [-1.0, 1.0]' instead.") + "$"):
+        TrLSPI(env, mapping, source_samples=mapping.target_, **SMALL)
+    # same widths and action values, another task: a warning naming both ids
+    full = gym.make("gym_transfer/PoleSwingUpFull-v0")
+    with pytest.warns(UserWarning) as rec:
+        TrLSPI(full, mapping, source_samples=source, **SMALL)
+    assert [str(w.message) for w in rec] == [
+        "TrLSPI: the mapping was fit on target samples of 'PoleSwingUp-v0', but this agent's env is "
+        "'gym_transfer/PoleSwingUpFull-v0'. χ maps into the task it was fit on; fit one for "
+        "'gym_transfer/PoleSwingUpFull-v0' unless the two are meant to be the same task."]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the same task under its other registered name: no warning
+        TrLSPI(gym.make("gym_transfer/PoleSwingUp-v0"), mapping, source_samples=source, **SMALL)
