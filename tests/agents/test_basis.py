@@ -84,3 +84,28 @@ def test_state_round_trip(basis):
         x = np.arange(4.0)[:, None]
     np.testing.assert_array_equal(again.phi(x), basis.phi(x))
     assert type(again) is type(basis)
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "param", "expected", "got"),
+    [
+        (RBFBasis, dict(centers=np.zeros((0, 2)), widths=np.ones(0)), "centers", "a non-empty (m, d) array",
+         "'shape (0, 2)'"),
+        (RBFBasis, dict(centers=np.zeros((2, 2))), "widths", "given together with 'centers'", "None"),
+        (RBFBasis, dict(), "centers", "given, or 'low' and 'high' for a grid", "None"),
+        (RBFBasis, dict(low=[0, 0], high=[1, 1], n_centers=0), "n_centers", "an int >= 1 or 2 of them", "0"),
+        (RBFBasis, dict(low=[0, 0], high=[1, 1], width_scale=0), "width_scale", "a positive real number", "0"),
+        (RBFBasis, dict(low=[1.0], high=[0.0]), "low/high", "arrays of one shape with low < high", "([1.0], [0.0])"),
+        (PolynomialBasis, dict(obs_dim=0), "obs_dim", "an int >= 1", "0"),
+        (PolynomialBasis, dict(obs_dim=2, degree=0), "degree", "an int >= 1", "0"),
+        (PolynomialBasis, dict(obs_dim=2, low=[0, 0], high=[0, 1]), "low/high",
+         "arrays of shape (2,) with low < high", "([0.0, 0.0], [0.0, 1.0])"),
+        (OneHotBasis, dict(n_states=0), "n_states", "an int >= 1", "0"),
+    ],
+)
+def test_constructor_errors_are_exact(cls, kwargs, param, expected, got):
+    import re
+
+    msg = f"The '{param}' parameter of {cls.__name__} must be {expected}. Got {got} instead."
+    with pytest.raises(ValueError, match="^" + re.escape(msg) + "$"):
+        cls(**kwargs)
