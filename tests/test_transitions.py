@@ -323,3 +323,34 @@ def test_collect_uniform_refuses_envs_that_ignore_the_state() -> None:
 def test_collect_bad_arguments(kwargs: dict, error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
         collect_transitions(gym.make("PoleSwingUp-v0"), **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("over", "error", "msg"),
+    [
+        ({"obs": [[0.0, np.nan], [0.0, 0.0]]}, ValueError,
+         "The 'obs' parameter of Transitions must be finite (no NaN or inf). Got '1 non-finite values' instead."),
+        ({"rewards": [0.0]}, ValueError,
+         "The 'rewards' parameter of Transitions must be of shape (2,) like obs. Got 'shape (1,)' instead."),
+        ({"next_obs": np.zeros((2, 3))}, ValueError,
+         "The 'next_obs' parameter of Transitions must be of the same shape as obs (2, 2). Got 'shape (2, 3)' instead."),
+        ({"obs": np.zeros((2, 2, 1)), "next_obs": np.zeros((2, 2, 1))}, ValueError,
+         "The 'obs' parameter of Transitions must be of shape (n, d_s). Got 'shape (2, 2, 1)' instead."),
+        ({"actions": [0, 2]}, ValueError,
+         "The 'actions' parameter of Transitions must be action indices in [0, 2). Got 'values in [0, 2]' instead."),
+        ({"actions": [0.5, 1.0]}, TypeError,
+         "The 'actions' parameter of Transitions must be integer action indices. Got 'dtype float64' instead."),
+        ({"terminated": [0, 2]}, ValueError,
+         "The 'terminated' parameter of Transitions must be booleans. Got 'values [0 2]' instead."),
+        ({"action_values": []}, ValueError,
+         "The 'action_values' parameter of Transitions must be a non-empty 1-D array. Got 'shape (0,)' instead."),
+        ({"obs": "abc"}, TypeError, "The 'obs' parameter of Transitions must be array-like. Got 'str' instead."),
+        ({"env_id": 3}, TypeError,
+         "The 'env_id' parameter of Transitions must be None or a Gymnasium id (str). Got 3 instead."),
+    ],
+)
+def test_validation_messages_are_exact(over: dict, error: type[Exception], msg: str) -> None:
+    import re
+
+    with pytest.raises(error, match="^" + re.escape(msg) + "$"):
+        Transitions(**_kwargs(**over))
