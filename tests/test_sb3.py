@@ -391,3 +391,29 @@ def test_benchmark_smoke_and_resume(tmp_path):
     table = (tmp_path / "sb3_dqn.md").read_text()
     assert "| transfer | 200 |" in table and "transferred: 200 samples" in table
     assert len((tmp_path / "sb3_dqn_curves.csv").read_text().splitlines()) == 1 + 4 * 2
+
+
+def test_model_checks_are_exact(samples):
+    import re
+    from types import SimpleNamespace
+
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    def refused(model, kind, msg):
+        with pytest.raises(kind, match="^" + re.escape(msg) + "$"):
+            prefill_replay_buffer(model, samples)
+
+    pre = "The '{}' parameter of prefill_replay_buffer must be "
+    refused(object(), TypeError, pre.format("model") + "an SB3 off-policy algorithm (DQN, QR-DQN). Got 'object' instead.")
+    refused(SimpleNamespace(replay_buffer=None), ValueError, pre.format("model")
+            + "a model whose replay buffer is set up. Got 'SimpleNamespace with replay_buffer=None' instead.")
+    refused(SimpleNamespace(replay_buffer=[]), TypeError, pre.format("model.replay_buffer")
+            + "a ReplayBuffer for Box observations. Got 'list' instead.")
+    image = gym.spaces.Box(0.0, 1.0, shape=(2, 2))
+    buf = ReplayBuffer(10, image, gym.spaces.Discrete(2), device="cpu")
+    refused(SimpleNamespace(replay_buffer=buf, action_space=gym.spaces.Discrete(2), observation_space=image), TypeError,
+            f"prefill_replay_buffer needs a model with a 1-D Box observation space. Got observation_space={image} "
+            "instead.")
+    model = PPO("MlpPolicy", cartpole(), n_steps=32, batch_size=32, policy_kwargs=small_net(), device="cpu", seed=0)
+    refused(model, TypeError, "prefill_replay_buffer needs an off-policy model with a replay buffer (e.g. DQN, "
+            "QR-DQN). Got PPO, an on-policy algorithm whose rollout buffer is discarded after each update, instead.")
