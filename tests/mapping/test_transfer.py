@@ -348,3 +348,34 @@ def test_options_at_their_boundaries_are_accepted_and_normalised():
     assert TransferOptions.from_kwargs("X", "simulate").as_dict() == {
         "actions": "decoded", "balance_actions": False, "replace": True, "k_nearest": 1, "std_quantile": None,
         "max_std": None, "posterior": "mean", "posterior_scale": 1.0}
+
+
+def test_simulate_mode_clips_into_the_sampling_box_and_decodes_actions():
+    env = gym.make("PoleSwingUp-v0")
+    lo, hi = env.unwrapped.sampling_bounds
+    rng = np.random.default_rng(3)
+    d = 4
+    predicted = np.zeros((6, 2 * d + 1))
+    predicted[:, :d] = rng.uniform(-3, 3, size=(6, d)) * (hi - lo)  # mostly outside the box
+    predicted[:, d] = [-5.0, -0.2, 0.1, 0.9, 3.0, 0.0]  # action values to decode (ties -> index 0)
+    out = transfer_predictions(predicted, None, mode="simulate", options=TransferOptions(),
+                               target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0), env=env)
+    np.testing.assert_array_equal(out.obs, np.clip(predicted[:, :d], lo, hi))
+    assert ((out.obs == lo) | (out.obs == hi)).any(axis=1).sum() >= 4  # the clip did act
+    assert out.actions.tolist() == [0, 0, 1, 1, 1, 0]
+    nxt, rew, term = env.unwrapped.dynamics(out.obs, out.actions)
+    np.testing.assert_array_equal(out.next_obs, nxt)
+    np.testing.assert_array_equal(out.rewards, rew)
+    np.testing.assert_array_equal(out.terminated, term)
+    np.testing.assert_array_equal(out.truncated, ~term)
+    # actions="all": every action at every clipped state, state by state
+    every = transfer_predictions(predicted, None, mode="simulate", options=TransferOptions(actions="all"),
+                                 target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0), env=env)
+    assert every.actions.tolist() == [0, 1] * 6
+    np.testing.assert_array_equal(every.obs, np.repeat(out.obs, 2, axis=0))
+    msg = ("The 'env' parameter of Caller must be an env with a Box observation space of shape (4,). Got "
+           f"{gym.make('gym_transfer/MountainCar-v0').observation_space!r} instead.")
+    with pytest.raises(TypeError, match="^" + re.escape(msg) + "$"):
+        transfer_predictions(predicted, None, mode="simulate", options=TransferOptions(), owner="Caller",
+                             target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0),
+                             env=gym.make("gym_transfer/MountainCar-v0"))
