@@ -326,3 +326,23 @@ def test_mapping_checks_are_exact(setup):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the same task under its other registered name: no warning
         TrLSPI(gym.make("gym_transfer/PoleSwingUp-v0"), mapping, source_samples=source, **SMALL)
+
+
+def test_save_load_keeps_the_policy_and_the_transfer_settings(setup, tmp_path):
+    env, mapping, source = setup
+    agent = TrLSPI(env, mapping, source_samples=source, n_transfer=120, mix_fraction=0.25, gamma=0.9,
+                   random_state=0, **SMALL).learn()
+    back = TrLSPI.load(agent.save(tmp_path / "tr"), env=env)
+    assert (back.mode, back.n_transfer, back.mix_fraction, back.gamma) == ("nearest", 120, 0.25, 0.9)
+    assert (back.n_iter_, back.converged_) == (agent.n_iter_, agent.converged_)
+    assert back.mapping is None and back.source_samples is None and back.env is env
+    x = np.random.default_rng(2).uniform(-0.5, 0.5, size=(30, 4))
+    np.testing.assert_array_equal(back.q_values(x), agent.q_values(x))
+    np.testing.assert_array_equal(back.predict(x)[0], agent.predict(x)[0])
+    np.testing.assert_array_equal(back.weights_, agent.weights_)
+    plain = LSPI(env, basis=BASIS, max_iter=3, random_state=0).fit(mapping.target_).save(tmp_path / "plain")
+    with pytest.raises(ValueError, match="^" + re.escape(
+            f"{str(plain)!r} holds a plain LSPI policy, not a TrLSPI one: load it with LSPI.load.") + "$"):
+        TrLSPI.load(plain)
+    with pytest.raises(NotFittedError):
+        TrLSPI(env, mapping, source_samples=source, **SMALL).save(tmp_path / "unfitted")
