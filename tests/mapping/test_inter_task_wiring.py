@@ -188,12 +188,28 @@ def test_spgp_gets_the_mappings_settings():
     """Each SPGP setting of the mapping reaches its SparseGP (a dropped keyword falls back
     to SparseGP's own default, e.g. 100 pseudo-inputs instead of n_pseudo_inputs)."""
     source, target = synthetic_pair(60, 50, seed=3)
-    chi = _fit(source, target, n_pseudo_inputs=7, gp_max_iter=4, gp_multi_output="independent")
+    # non-default device name and verbosity too: SparseGP's defaults are "cpu" and 0
+    chi = _fit(source, target, n_pseudo_inputs=7, gp_max_iter=4, gp_multi_output="independent", device="cpu:0",
+               verbose=1)
     gp = chi.gp_
-    assert (gp.n_pseudo_inputs, gp.max_iter, gp.multi_output, gp.device, gp.verbose) == (7, 4, "independent", "cpu", 0)
+    assert (gp.n_pseudo_inputs, gp.max_iter, gp.multi_output, gp.device, gp.verbose) == (
+        7, 4, "independent", "cpu:0", 1)
     assert gp.n_iter_ <= 4
     # independent: one set of 7 pseudo-inputs per output dimension
     assert gp.pseudo_inputs_.shape == (chi.n_outputs_, 7, chi.n_features_in_)
+
+
+def test_each_spgp_gets_its_own_seed_from_the_mappings_generator(fitted):
+    """The SPGP's seed is a draw of the mapping's generator over the int32 range: 40
+    generators give 40 different seeds (a range of 61 values, say, would repeat one with
+    probability 1 − e^(−780/61) ≈ 1; the real range repeats with probability ~4e-7)."""
+    source, target, chi = fitted
+    X, Y = np.random.default_rng(0).normal(size=(20, 5)), np.random.default_rng(1).normal(size=(20, 7))
+    tiny = InterTaskMapping(n_pseudo_inputs=3, gp_max_iter=0)
+    seeds = [tiny._fit_gp(X, Y, np.random.default_rng(s)).random_state for s in range(40)]
+    assert len(set(seeds)) == 40 and all(0 <= s < 2**31 for s in seeds)
+    again = tiny._fit_gp(X, Y, np.random.default_rng(7))
+    assert again.random_state == seeds[7]  # seeded
 
 
 def _not_fitted(method: str) -> str:
