@@ -146,9 +146,12 @@ def _ratio_of_means(ts: np.ndarray, rs: np.ndarray, rng: np.random.Generator,
 
 def aggregate(args: argparse.Namespace) -> None:
     rows: list[dict[str, Any]] = []
+    provenance: dict[str, int] = {}
     for p in sorted(OUT.glob("runs_*.csv")):
         with p.open() as f:
-            rows += list(csv.DictReader(f))
+            got = list(csv.DictReader(f))
+        rows += got
+        provenance[p.name] = len(got)
     if not rows:
         raise SystemExit("no runs found under results/mapping/")
     rows.sort(key=lambda r: (PAIRS.index(r["pair"]), (list(MAPPING_METHODS) + ["reference"]).index(r["method"]),
@@ -165,6 +168,7 @@ def aggregate(args: argparse.Namespace) -> None:
     rng = np.random.default_rng(0)
     metrics = [("r2_min", "min R² over state dims"), ("r2_mean", "mean R²"),
                ("dynamics_score", "dynamics score (0 best, 1 random)"),
+               ("pairing_accuracy", "pairing accuracy"), ("source_information", "source information"),
                ("transfer_efficiency", "transfer efficiency"), ("state_distance_ratio", "state distance ratio"),
                ("action_balance", "action balance"), ("fit_seconds", "fit s")]
     lines = ["# Mapping benchmark (benchmarks/bench_correspondence.py)", "",
@@ -172,6 +176,9 @@ def aggregate(args: argparse.Namespace) -> None:
              "its symmetry group (identity/mirror); dynamics score 0 = consistent with the target's dynamics, "
              "1 = no better than random pairing; transfer efficiency = TrLSPI steps with χ ÷ with the reference per seed "
              "(mean of ratios), and the ratio of the mean steps over seeds (bootstrap over seeds).", "",
+             "Rows per file: " + ", ".join(f"{k} {v}" for k, v in provenance.items())
+             + (". runs_prev.csv holds rows of an earlier run of the same code for runs this run did not reach "
+                "(see its note in docs/correspondence.md)" if "runs_prev.csv" in provenance else "") + ".", "",
              "| pair | method | n | " + " | ".join(lab for _, lab in metrics)
              + " | efficiency of means (mean steps χ / reference) | seeds with every R² ≥ 0.9 |",
              "| --- | --- | --- |" + " --- |" * (len(metrics) + 2)]
@@ -195,17 +202,23 @@ def aggregate(args: argparse.Namespace) -> None:
             r2m = col(pair, method, "r2_min")
             ok = "–" if not np.isfinite(r2m).any() else f"{int((r2m >= 0.9).sum())}/{n}"
             lines.append(f"| {PAIR_LABELS[pair]} | {METHOD_LABELS[method]} | {n} | " + " | ".join(cells) + f" | {ok} |")
-    lines += ["", "## Does the ground-truth-free dynamics score rank the learners as the R² does?", "",
-              "| pair | order by mean min-R² (best first) | order by dynamics score (best first) | same |",
-              "| --- | --- | --- | --- |"]
+    lines += ["", "## Does the ground-truth-free dynamics score rank the learners as the ground truth does?", "",
+              "Orders of the learners' means (best first). R² rewards shrinking towards the mean: a constant "
+              "prediction of the mean scores 0, a spread-out map in a wrong symmetry of a uniform box about −1, so "
+              "between two mappings without a correspondence it prefers the collapsed one. Pairing accuracy (is "
+              "χ's triplet nearest its own true image?) is the ground truth's other view, blind to that.", "",
+              "| pair | by mean min-R² | by pairing accuracy | by dynamics score | dynamics = R² | "
+              "dynamics = pairing |",
+              "| --- | --- | --- | --- | --- | --- |"]
     for pair in PAIRS:
         s = {m: v for m, v in summary.get(pair, {}).items() if m != "reference"}
         if not s or not all(math.isfinite(v.get("r2_min", math.nan)) for v in s.values()):
             continue
         by_r2 = sorted(s, key=lambda m: -s[m]["r2_min"])
+        by_pair = sorted(s, key=lambda m: -s[m]["pairing_accuracy"])
         by_dyn = sorted(s, key=lambda m: s[m]["dynamics_score"])
-        lines.append(f"| {PAIR_LABELS[pair]} | {' > '.join(by_r2)} | {' > '.join(by_dyn)} | "
-                     f"{'yes' if by_r2 == by_dyn else 'no'} |")
+        lines.append(f"| {PAIR_LABELS[pair]} | {' > '.join(by_r2)} | {' > '.join(by_pair)} | {' > '.join(by_dyn)} | "
+                     f"{'yes' if by_r2 == by_dyn else 'no'} | {'yes' if by_pair == by_dyn else 'no'} |")
     (OUT / "table.md").write_text("\n".join(lines) + "\n")
 
     speed = ["# Fit time (seconds, same runs as table.md; 2 shared cores, one thread per run)", "",

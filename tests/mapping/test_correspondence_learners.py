@@ -231,6 +231,13 @@ def test_dynamics_errors(psu_pair: tuple[Transitions, Transitions]) -> None:
     with pytest.raises(ValueError, match="no transition with action 1"):
         DynamicsConsistentMapping(**TINY_DYN).fit(src, one_action)
     assert repr(DynamicsConsistentMapping()) == "DynamicsConsistentMapping(unfitted)"
+    from gym_transfer.agents import NotFittedError
+    from gym_transfer.mapping import assess
+
+    unfitted = DynamicsConsistentMapping()
+    with pytest.raises(NotFittedError, match=r"assess \(DynamicsConsistentMapping\) is not fitted yet"):
+        assess(unfitted, src, tgt)
+    assert not hasattr(unfitted, "action_map_")
 
 
 def test_dynamics_recovers_cartpole_to_poleswingup() -> None:
