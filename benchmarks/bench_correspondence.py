@@ -13,8 +13,8 @@ reference, same held-out source samples). The reference mapping itself is scored
 Resumable and shardable (rows are appended to ``runs_<shard>.csv`` as they finish; done
 runs are skipped), so two shards use the two cores:
 
-    nice -n 10 .venv/bin/python benchmarks/bench_correspondence.py --shard 0/2 &
-    nice -n 10 .venv/bin/python benchmarks/bench_correspondence.py --shard 1/2
+    nice -n 19 .venv/bin/python benchmarks/bench_correspondence.py --shard 0/2 &
+    nice -n 19 .venv/bin/python benchmarks/bench_correspondence.py --shard 1/2
     .venv/bin/python benchmarks/bench_correspondence.py --aggregate
 
 ``--aggregate`` writes ``results/mapping/results.csv`` (all runs), ``table.md`` (means with
