@@ -24,7 +24,7 @@ import numpy as np
 from gym_transfer._io import atomic_write
 from gym_transfer.experiments.records import read_rows
 from gym_transfer.experiments.stats import bootstrap_ci
-from gym_transfer.experiments.verdicts import Verdict, conclusion_verdicts
+from gym_transfer.experiments.verdicts import PAPER_TRANSFER_METHODS, Verdict, conclusion_verdicts
 
 __all__ = [
     "PAPER",
@@ -123,6 +123,10 @@ METHOD_LABELS: dict[str, str] = {
     "trlspi-simulate-allactions-mix50": "TrLSPI, simulate, both actions + 50% random",
     "trlspi-nearest-unique-mix50": "TrLSPI, nearest, no repeats + 50% random",
     "trlspi-simulate-posterior-allactions": "TrLSPI, simulate from χ's posterior, both actions",
+    "trlspi-gw-nearest": "TrLSPI, nearest, GW χ",
+    "trlspi-gw-simulate": "TrLSPI, simulate, GW χ",
+    "trlspi-dynamics-nearest": "TrLSPI, nearest, dynamics χ",
+    "trlspi-dynamics-simulate": "TrLSPI, simulate, dynamics χ",
 }
 
 #: Fewer seeds than this and the report warns (:func:`seed_warning`). A nominal 95%
@@ -280,7 +284,9 @@ def plot_results(
                     handles.append(line)
         if col == 0:
             paper_colour = {
-                "transfer": colour.get("trlspi-nearest", next((colour[m] for m in group if kinds[m] != "baseline"), "k")),
+                # the paper's TrLSPI in its own method's colour; black when the sweep ran neither of its modes
+                "transfer": colour.get("trlspi-nearest", next((colour[m] for m in group if m in PAPER_TRANSFER_METHODS),
+                                                              "k")),
                 "random": colour.get("random-uniform", next((colour[m] for m in group if kinds[m] == "baseline"), "k")),
             }
             # random first, so that the transfer star stays visible where both are stated (n = 20,000)
@@ -324,7 +330,10 @@ def plot_results(
             axes[row, col].grid(alpha=0.3, which="major")
             axes[row, col].set_title(f"({letters[row * ncol + col]})", loc="left", fontweight="bold")
     if ncol > 1:
-        axes[0, 0].set_title("the paper's comparison", loc="center", fontsize=10)
+        # without either of the paper's TrLSPI modes, the first column is not the paper's comparison
+        first = "the paper's comparison" if any(m in PAPER_TRANSFER_METHODS for m in groups[0]) \
+            else "beyond the paper"
+        axes[0, 0].set_title(first, loc="center", fontsize=10)
         for col in range(1, ncol):
             axes[0, col].set_title("variants beyond the paper", loc="center", fontsize=10)
     n_min = min(seed_counts, default=0)

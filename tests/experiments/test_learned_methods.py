@@ -70,6 +70,9 @@ def test_learned_mapping_fits_on_the_seeds_samples_once_and_caches(samples, tmp_
 
 
 def test_builtin_learned_methods():
+    from gym_transfer.experiments.report import METHOD_LABELS
+
+    assert all(METHOD_LABELS.get(name, name) != name for name in LEARNED)  # human names in figures and tables
     assert set(LEARNED) == {"trlspi-gw-nearest", "trlspi-gw-simulate", "trlspi-dynamics-nearest",
                             "trlspi-dynamics-simulate"}
     for name, (build, _) in LEARNED.items():
@@ -106,3 +109,26 @@ def test_tiny_sweep_with_a_learned_mapping(tmp_path):
     paper_chi = json.loads((tmp_path / "artefacts" / "seed_0000" / "meta.json").read_text())["chi_fit_time_s"]
     assert float(row["chi_fit_time_s"]) == pytest.approx(meta["fit_time_s"]) != pytest.approx(paper_chi)
     assert json.loads(row["params"])["learner"] == "dynamics" and int(row["n_train"]) == 200
+
+
+def test_figure_of_a_sweep_without_the_papers_modes(tmp_path, monkeypatch):
+    # The learned-mapping sweep runs neither trlspi-nearest nor trlspi-simulate: its first column is
+    # not "the paper's comparison", and the paper's TrLSPI markers are not drawn in a learner's colour.
+    from matplotlib.colors import to_rgba
+
+    from gym_transfer.experiments.report import plot_results
+    from tests.experiments.test_report_synthetic import _capture_figure, _rows
+
+    rename = {"trlspi-nearest": "trlspi-gw-nearest", "trlspi-simulate": "trlspi-gw-simulate"}
+    base = _rows(100, -3, -2, seeds=3)
+    rows = [{**r, "method": rename.get(r["method"], r["method"])} for r in base]
+    rows += [{**r, "method": m} for m in ("trlspi-dynamics-nearest", "trlspi-dynamics-simulate")
+             for r in base if r["method"] == "trlspi-simulate"]
+    saved = _capture_figure(monkeypatch)
+    plot_results(rows, tmp_path / "fig.png", max_control_steps=3000)
+    (fig,) = saved
+    assert fig.axes[0].get_title(loc="center") == "beyond the paper"
+    legend = fig.axes[2].get_legend()
+    star = next(h for t, h in zip(legend.get_texts(), legend.legend_handles, strict=True)
+                if t.get_text().endswith("TrLSPI"))
+    assert to_rgba(star.get_color()) == to_rgba("k")
