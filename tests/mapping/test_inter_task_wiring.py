@@ -405,3 +405,25 @@ def test_transfer_errors_are_exact(fitted):
             chi.transfer(**kwargs)
     # the options object with the keywords at their defaults is accepted, and equals them
     assert chi.transfer(source, options=TransferOptions(replace=False)) == chi.transfer(source, replace=False)
+
+
+def test_other_warnings_of_the_spgp_fit_pass_through_unchanged(monkeypatch):
+    """_fit_gp folds the SPGP's ConvergenceWarning into fit's one summary, but any other
+    warning of the SPGP fit reaches the user as it was raised (message, category, place)."""
+    real_fit = SparseGP.fit
+
+    def noisy_fit(self, X, Y):
+        warnings.warn_explicit("an SPGP note", RuntimeWarning, "spgp_origin.py", 123)
+        return real_fit(self, X, Y)
+
+    monkeypatch.setattr(SparseGP, "fit", noisy_fit)
+    source, target = synthetic_pair(40, 30, seed=8)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        InterTaskMapping(n_atoms=5, n_pseudo_inputs=4, gp_max_iter=2, sc_max_iter=2, random_state=0,
+                         verbose=0).fit(source, target)
+    notes = [w for w in caught if w.category is RuntimeWarning]
+    assert [(str(w.message), w.filename, w.lineno) for w in notes] == [("an SPGP note", "spgp_origin.py", 123)]
+    # and the SPGP's own ConvergenceWarning is only in the one summary warning of fit
+    conv = [str(w.message) for w in caught if issubclass(w.category, ConvergenceWarning)]
+    assert len(conv) == 1 and conv[0].startswith("InterTaskMapping.fit stopped before convergence")
