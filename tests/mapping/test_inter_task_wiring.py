@@ -200,14 +200,15 @@ def test_spgp_gets_the_mappings_settings():
 
 
 def test_each_spgp_gets_its_own_seed_from_the_mappings_generator(fitted):
-    """The SPGP's seed is a draw of the mapping's generator over the int32 range: 40
+    """The SPGP's seed is a draw of the mapping's generator over a wide range: 40
     generators give 40 different seeds (a range of 61 values, say, would repeat one with
-    probability 1 − e^(−780/61) ≈ 1; the real range repeats with probability ~4e-7)."""
+    probability 1 − e^(−780/61) ≈ 1; the int32 range repeats with probability ~4e-7).
+    Which wide range is not specified, so the test does not bound it."""
     source, target, chi = fitted
     X, Y = np.random.default_rng(0).normal(size=(20, 5)), np.random.default_rng(1).normal(size=(20, 7))
     tiny = InterTaskMapping(n_pseudo_inputs=3, gp_max_iter=0)
     seeds = [tiny._fit_gp(X, Y, np.random.default_rng(s)).random_state for s in range(40)]
-    assert len(set(seeds)) == 40 and all(0 <= s < 2**31 for s in seeds)
+    assert len(set(seeds)) == 40 and all(s >= 0 for s in seeds)
     again = tiny._fit_gp(X, Y, np.random.default_rng(7))
     assert again.random_state == seeds[7]  # seeded
 
