@@ -111,6 +111,7 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
     fig, axes = plt.subplots(1, ncol, figsize=(max(7.5, 5.0 * ncol), 6.0), squeeze=False, sharey=True)
     handles: dict[str, Any] = {}
     pool_note = ""
+    thin: set[str] = set()
     x_max = 0.0
     for ax, (regime, learner) in zip(axes[0], panels, strict=True):
         arms = sorted({r["arm"] for r in mine if (r["regime"], r["learner"]) == (regime, learner)}, key=_arm_order)
@@ -121,7 +122,14 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
             c = curves(mine, pair_id, regime, learner, arm)
             if c["score"].size == 0:
                 continue
-            n_seeds.add(int(c["seeds"].size))
+            # a partly run grid: only the counts that every seed of the arm has are drawn
+            per_count = np.sum(~np.isnan(c["score"]), axis=0)
+            full = per_count == per_count.max()
+            if not full.all():
+                thin.add(f"{regime}, {_LEARNER_NAMES.get(learner, learner)}: {int((~full).sum())} of {full.size}")
+                c = {"n": c["n"][full], "charged": c["charged"][full], "seeds": c["seeds"],
+                     "score": c["score"][:, full]}
+            n_seeds.add(int(per_count.max()))
             color, marker = arm_style(arm)
             order = np.argsort(c["charged"], kind="stable")
             x = c["charged"][order]
@@ -159,17 +167,21 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
     better = "lower is better" if pair.goal_task else "higher is better"
     axes[0][0].set_ylabel(f"{pair.score_name} (capped at {pair.eval_cap:,}; {better})")
     arms_all = sorted(handles, key=_arm_order)
-    fig.legend([handles[a][0] for a in arms_all], [handles[a][1] for a in arms_all], loc="lower center",
-               bbox_to_anchor=(0.5, 0.045 if pool_note else 0.0), ncol=1 if ncol == 1 else 2, fontsize=8,
-               frameon=False)
+    if thin:
+        pool_note = (pool_note + "; " if pool_note else "") + (
+            "not drawn: sample counts run for fewer seeds than the rest (" + "; ".join(sorted(thin)) + ")")
+    note_lines: list[str] = []
     if pool_note:
         import textwrap
 
-        fig.text(0.5, 0.005, "\n".join(textwrap.wrap(pool_note, 150 if ncol > 1 else 110)), ha="center",
-                 va="bottom", fontsize=7, color="#333333")
+        note_lines = textwrap.wrap(pool_note, 150 if ncol > 1 else 110)
+        fig.text(0.5, 0.005, "\n".join(note_lines), ha="center", va="bottom", fontsize=7, color="#333333")
+    note_h = 0.022 * len(note_lines) * (6.0 / fig.get_figheight())
+    fig.legend([handles[a][0] for a in arms_all], [handles[a][1] for a in arms_all], loc="lower center",
+               bbox_to_anchor=(0.5, note_h + 0.01), ncol=1 if ncol == 1 else 2, fontsize=8, frameon=False)
     fig.suptitle(pair.name, fontsize=12)
     n_rows = math.ceil(len(arms_all) / (1 if ncol == 1 else 2))
-    fig.tight_layout(rect=(0, 0.04 + 0.033 * n_rows + (0.05 if pool_note else 0.0), 1, 1))
+    fig.tight_layout(rect=(0, 0.04 + 0.033 * n_rows + note_h, 1, 1))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
