@@ -85,6 +85,7 @@ OUT = Path("results/mapping")
 LEARNER_FILES = ("gym_transfer/mapping/dynamics_consistent.py", "gym_transfer/mapping/gromov_wasserstein.py",
                  "gym_transfer/mapping/fit.py")
 FITS = OUT / "efficiency_fits.csv"
+TAG = ""  # suffix of the aggregate's files (--tag)
 FIT_FIELDS = ["pair", "seed", "method", "learner_rev", "commit", "fit_cpu_s", "state_matrix", "state_offset",
               "action_map", "best_symmetry", "r2", "r2_min", "dynamics_score"]
 RUN_FIELDS = ["pair", "seed", "rep", "mode", "arm", "mapping_digest", "learner_rev", "commit", "symmetry", "control_steps",
@@ -305,8 +306,8 @@ def per_seed(runs: list[dict[str, str]], pair: str, mode: str, arm: str) -> dict
 
 
 def aggregate(args: argparse.Namespace) -> None:
-    global OUT, FITS
-    OUT, FITS = Path(args.out), Path(args.out) / FITS.name
+    global OUT, FITS, TAG
+    OUT, FITS, TAG = Path(args.out), Path(args.out) / FITS.name, args.tag
     fits, runs = load_runs()
     # per pair, the newest learner revision fitted for it (or the one asked for)
     newest = {f["pair"]: f["learner_rev"] for f in fits}
@@ -341,13 +342,13 @@ def aggregate(args: argparse.Namespace) -> None:
                                   "learner_rev": newest.get(pair, "")})
     if not table:
         raise SystemExit("no complete (pair, mode) yet")
-    with (OUT / "efficiency.csv").open("w", newline="") as f:
+    with (OUT / f"efficiency{TAG}.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(table[0]))
         w.writeheader()
         w.writerows(table)
     _write_md(table, steps, fits, runs, learner, commits)
     _plot(table, steps)
-    print((OUT / "efficiency.md").read_text())
+    print((OUT / f"efficiency{TAG}.md").read_text())
 
 
 def _fmt(pt: float, lo: float, hi: float) -> str:
@@ -422,8 +423,8 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
         lines.append(f"| {PAIR_LABELS[pair]} | {len(f)} | {r2.mean():.3f}, {r2.min():.3f} | "
                      f"{', '.join(f'{k} {v}' for k, v in syms.items())} | "
                      f"{np.median([float(x['fit_cpu_s']) for x in f]):.1f} |")
-    lines += ["", "![transfer efficiency](efficiency.png)", ""]
-    (OUT / "efficiency.md").write_text("\n".join(lines) + "\n")
+    lines += ["", f"![transfer efficiency](efficiency{TAG}.png)", ""]
+    (OUT / f"efficiency{TAG}.md").write_text("\n".join(lines) + "\n")
 
 
 def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
@@ -489,7 +490,7 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
     fig.suptitle("Transfer efficiency on 2,000 source samples: the learned χ against the reference χ* composed with "
                  "χ's symmetry T, and three controls", fontsize=11)
     fig.tight_layout(rect=(0, 0.05, 1, 0.92))
-    fig.savefig(OUT / "efficiency.png", dpi=110)
+    fig.savefig(OUT / f"efficiency{TAG}.png", dpi=110)
     plt.close(fig)
 
 
@@ -503,6 +504,7 @@ def main() -> None:
     ap.add_argument("--aggregate", action="store_true", help="only aggregate into efficiency.md/.csv/.png")
     ap.add_argument("--out", default=str(OUT), help="results folder (default results/mapping)")
     ap.add_argument("--learner-rev", default=None, help="aggregate this learner revision (default the newest fit)")
+    ap.add_argument("--tag", default="", help="suffix of the aggregate's files, e.g. _2db5fec -> efficiency_2db5fec.md")
     args = ap.parse_args()
     if args.aggregate:
         aggregate(args)
