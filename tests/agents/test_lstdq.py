@@ -87,6 +87,22 @@ def test_rank_safe_solve_with_an_unseen_action():
     np.testing.assert_array_equal(w[k:], 0.0)  # minimum-norm: unseen block stays 0
 
 
+def test_block_form_with_an_unseen_action_before_seen_ones():
+    # Action 0 is never taken, actions 1 and 2 are: the block loop must skip action 0's
+    # empty slice and still fill the Φᵀ Φ′ blocks of the actions after it (a `break` there,
+    # a mutant that survived mutmut, leaves them zero and A = Φᵀ Φ).
+    rng = np.random.default_rng(3)
+    n, k, n_a = 120, 4, 3
+    psi, psi2 = rng.normal(size=(n, k)), rng.normal(size=(n, k))
+    a = rng.integers(1, n_a, size=n)
+    a2 = rng.integers(n_a, size=n)
+    r = rng.normal(size=n)
+    A_d, b_d = lstdq_matrices(action_blocks(psi, a, n_a), action_blocks(psi2, a2, n_a), r, 0.9)
+    A_b, b_b = BlockLSTDQ(psi, a, r, psi2, n_a).matrices(a2, 0.9)
+    np.testing.assert_allclose(A_b, A_d, atol=1e-10)
+    np.testing.assert_allclose(b_b, b_d, atol=1e-10)
+
+
 def test_solve_rank_safe_singular_matches_lstsq():
     A = np.array([[1.0, 1.0], [1.0, 1.0]])
     b = np.array([2.0, 2.0])
@@ -105,6 +121,31 @@ def test_lstdq_shape_and_gamma_errors():
         BlockLSTDQ(np.ones((2, 1)), np.zeros(2, dtype=int), np.ones(2), np.ones((3, 1)), 1)
     with pytest.raises(ValueError, match=r"BlockLSTDQ needs actions in \[0, 1\)"):
         BlockLSTDQ(np.ones((2, 1)), np.array([0, 1]), np.ones(2), np.ones((2, 1)), 1)
+
+
+def test_gamma_zero_is_accepted_and_drops_the_successor_term():
+    # γ = 0 is in [0, 1): the system is then plain regression of r on Φ (Φ′ plays no part).
+    rng = np.random.default_rng(4)
+    phi, nxt, r = rng.normal(size=(30, 3)), rng.normal(size=(30, 3)), rng.normal(size=30)
+    A, b = lstdq_matrices(phi, nxt, r, 0.0)
+    np.testing.assert_allclose(A, phi.T @ phi, atol=1e-12)
+    np.testing.assert_allclose(b, phi.T @ r, atol=1e-12)
+    a = rng.integers(2, size=30)
+    A_b, _ = BlockLSTDQ(phi, a, r, nxt, 2).matrices(rng.integers(2, size=30), 0.0)
+    np.testing.assert_allclose(A_b, action_blocks(phi, a, 2).T @ action_blocks(phi, a, 2), atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", ["actions", "rewards"])
+def test_block_lstdq_refuses_each_wrong_shape_alone(bad):
+    # Each of the shapes is checked on its own (an `and` between the checks would let one
+    # wrong array through); the message starts with the class's name and lists all shapes.
+    n = 4
+    actions = np.zeros(n - 1 if bad == "actions" else n, dtype=int)
+    rewards = np.ones(n - 1 if bad == "rewards" else n)
+    expected = r"(4,)" if bad == "rewards" else r"(3,)"
+    with pytest.raises(ValueError, match=r"^BlockLSTDQ needs state_features \(n, k\), next_state_features") as info:
+        BlockLSTDQ(np.ones((n, 2)), actions, rewards, np.ones((n, 2)), 1)
+    assert "Got (4, 2), (4, 2), " in str(info.value) and expected in str(info.value)
 
 
 def test_matrices_against_the_formula_written_out():
