@@ -142,10 +142,10 @@ def test_block_lstdq_refuses_each_wrong_shape_alone(bad):
     n = 4
     actions = np.zeros(n - 1 if bad == "actions" else n, dtype=int)
     rewards = np.ones(n - 1 if bad == "rewards" else n)
-    expected = r"(4,)" if bad == "rewards" else r"(3,)"
+    expected = "Got (4, 2), (4, 2), (3,) and (4,)" if bad == "actions" else "Got (4, 2), (4, 2), (4,) and (3,)"
     with pytest.raises(ValueError, match=r"^BlockLSTDQ needs state_features \(n, k\), next_state_features") as info:
         BlockLSTDQ(np.ones((n, 2)), actions, rewards, np.ones((n, 2)), 1)
-    assert "Got (4, 2), (4, 2), " in str(info.value) and expected in str(info.value)
+    assert expected in str(info.value)
 
 
 def test_matrices_against_the_formula_written_out():
