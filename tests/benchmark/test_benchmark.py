@@ -16,23 +16,6 @@ from gym_transfer.benchmark import pairs as pairs_mod
 from gym_transfer.benchmark.metrics import transfer_metrics, verdict_table
 from gym_transfer.benchmark.runs import KEY, _GuidedPolicy
 
-
-@pytest.fixture()
-def cheap_source_policy(monkeypatch: pytest.MonkeyPatch) -> Any:
-    """A small π*_s for the pendulum (the benchmark's own is 3 FQI candidates of 2,000
-    samples): the tests check the machinery, not π*_s."""
-    from gym_transfer.benchmark import runs
-
-    cheap = dataclasses.replace(pairs_mod.PAIRS["ip-to-cartpole"], source_policy_kwargs={
-        "n_samples": 300, "states": "uniform", "n_estimators": 3, "max_iter": 5, "tol": 0.0})
-    monkeypatch.setitem(pairs_mod.PAIRS, "ip-to-cartpole", cheap)
-    runs.source_policy.cache_clear()
-    runs.source_pool.cache_clear()
-    yield
-    runs.source_policy.cache_clear()
-    runs.source_pool.cache_clear()
-
-
 TINY = dict(pairs=("ip-to-cartpole",), regimes=("episodic",), learners=("lspi",), mappings=("reference",),
             grid=(60, 120), seeds=(0, 1), n_eval_episodes=2, n_source=80, n_target=80)
 _TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s", "cpu_time_s"}

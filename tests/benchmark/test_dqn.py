@@ -25,21 +25,6 @@ TINY = dict(pairs=("ip-to-cartpole",), regimes=("episodic",), learners=("dqn",),
 _TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s", "cpu_time_s"}
 
 
-@pytest.fixture()
-def cheap_source_policy(monkeypatch: pytest.MonkeyPatch) -> Any:
-    """A small π*_s for the pendulum: the tests check the machinery, not π*_s."""
-    from gym_transfer.benchmark import runs
-
-    cheap = dataclasses.replace(pairs_mod.PAIRS["ip-to-cartpole"], source_policy_kwargs={
-        "n_samples": 300, "states": "uniform", "n_estimators": 3, "max_iter": 5, "tol": 0.0})
-    monkeypatch.setitem(pairs_mod.PAIRS, "ip-to-cartpole", cheap)
-    runs.source_policy.cache_clear()
-    runs.source_pool.cache_clear()
-    yield
-    runs.source_policy.cache_clear()
-    runs.source_pool.cache_clear()
-
-
 # ------------------------------------------------------------------ bad input
 def test_bad_dqn_input_is_refused_by_the_config(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ValueError, match="'dqn' runs the episodic regime only"):

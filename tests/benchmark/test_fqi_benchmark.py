@@ -10,27 +10,12 @@ import pytest
 
 import gym_transfer  # noqa: F401
 from gym_transfer.benchmark import BenchmarkConfig, read_results, run_benchmark
-from gym_transfer.benchmark import pairs as pairs_mod
 from gym_transfer.benchmark.runs import KEY
 
 FQI_TINY = {"n_estimators": 3, "max_iter": 4, "tol": 0.0, "min_samples_leaf": 2}
 TINY = dict(pairs=("ip-to-cartpole",), regimes=("episodic",), learners=("fqi",), mappings=("reference",),
             grid=(60, 120), seeds=(0,), n_eval_episodes=2, n_source=80, n_target=80, fqi_kwargs=FQI_TINY)
 _TIMES = {"learn_time_s", "sample_time_s", "chi_fit_time_s", "run_time_s", "cpu_time_s"}
-
-
-@pytest.fixture()
-def cheap_source_policy(monkeypatch: pytest.MonkeyPatch) -> Any:
-    from gym_transfer.benchmark import runs
-
-    cheap = dataclasses.replace(pairs_mod.PAIRS["ip-to-cartpole"], source_policy_kwargs={
-        "n_samples": 300, "states": "uniform", "n_estimators": 3, "max_iter": 5, "tol": 0.0})
-    monkeypatch.setitem(pairs_mod.PAIRS, "ip-to-cartpole", cheap)
-    runs.source_policy.cache_clear()
-    runs.source_pool.cache_clear()
-    yield
-    runs.source_policy.cache_clear()
-    runs.source_pool.cache_clear()
 
 
 def test_bad_fqi_options_are_refused_by_the_config(tmp_path: Any) -> None:
