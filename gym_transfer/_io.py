@@ -46,13 +46,15 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "wb", *, newline: str
     path : path-like
         The final path; its directory must exist.
     mode : {"wb", "w"}
+        Text mode writes UTF-8.
     newline : str, optional
         As for :func:`open` (text mode only).
     """
     final = Path(path)
     fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, mode, newline=newline) as fh:
+        encoding = None if "b" in mode else "utf-8"  # text (χ, →) whatever the locale
+        with os.fdopen(fd, mode, newline=newline, encoding=encoding) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())

@@ -132,6 +132,19 @@ def _paired(base: dict[str, np.ndarray], arm: dict[str, np.ndarray], goal: bool)
     return seeds, t, b
 
 
+def _compared(gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The seeds (s,) with any comparison and the sample counts (k,) compared for *every*
+    one of them, from the paired gaps ``gap`` (s, k; NaN where not compared): a partly run
+    grid (more counts for some seeds than for others) is compared on its common counts, so
+    that each seed's mean averages the same counts."""
+    valid = ~np.isnan(gap)
+    has = valid.any(axis=1)
+    cols = valid[has].all(axis=0) if has.any() else np.zeros(gap.shape[1], dtype=bool)
+    if not cols.any():
+        has = np.zeros_like(has)
+    return has, cols
+
+
 def bootstrap_mean_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
     """Mean of ``values`` (n,) and its 95 % stratified-bootstrap interval (rliable)."""
     library, _ = _rliable()
@@ -160,14 +173,7 @@ def transfer_metrics(rows: Sequence[dict[str, Any]], pair: str, regime: str, lea
     b = curves(rows, pair, regime, learner, baseline)
     seeds, t, bb = _paired(b, a, p.goal_task)
     gap = t - bb
-    valid = ~np.isnan(gap)
-    # the sample counts compared for *every* seed that has any comparison: a partly run
-    # grid (more counts for some seeds than for others) is compared on its common counts,
-    # so that each seed's total reward averages the same counts
-    has = valid.any(axis=1)
-    cols = valid[has].all(axis=0) if has.any() else np.zeros(gap.shape[1], dtype=bool)
-    if not cols.any():
-        has[:] = False
+    has, cols = _compared(gap)
     per_seed = np.full(gap.shape[0], np.nan)
     per_seed[has] = gap[has][:, cols].mean(axis=1)
     n_seeds = int(np.sum(has))
@@ -209,10 +215,33 @@ def verdict_table(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return [transfer_metrics(rows, *k) for k in keys]
 
 
+def _equal_charge_means(rows: Sequence[dict[str, Any]], pair: str, regime: str, learner: str, arm: str,
+                        baseline: str) -> dict[int, tuple[float, float]]:
+    """Per seed, the normalised mean score of ``arm`` and of ``baseline`` over the same
+    *charged* counts: the baseline's curve is interpolated at the arm's charged counts, as
+    :func:`transfer_metrics` does, on the counts every paired seed has. ``{seed: (arm,
+    baseline)}``; seeds without a comparison are left out."""
+    p = get_pair(pair)
+    seeds, t, bb = _paired(curves(rows, pair, regime, learner, baseline),
+                           curves(rows, pair, regime, learner, arm), p.goal_task)
+    has, cols = _compared(t - bb)
+    shift = 1.0 if p.goal_task else 0.0  # signed / cap + 1 = 1 - steps / cap for goal tasks
+
+    def norm(v: np.ndarray) -> float:
+        return float(np.mean(v[cols])) / p.eval_cap + shift
+
+    return {int(s): (norm(t[i]), norm(bb[i])) for i, s in enumerate(seeds) if has[i]}
+
+
 def aggregate(rows: Sequence[dict[str, Any]], regime: str, learner: str, pairs: Sequence[str]) -> dict[str, Any]:
     """IQM of the normalised mean score over the grid (score / cap; 1 − score / cap for goal
     tasks) per arm across ``pairs``, with stratified-bootstrap intervals, and each transfer
     arm's probability of improvement over the strongest baseline (rliable).
+
+    The IQM describes each arm's own curve over its raw grid. The probability of
+    improvement compares at equal *charged* samples, as the verdicts do: per pair and seed,
+    the arm's mean normalised score over its compared counts against the strongest
+    baseline's, interpolated at the same charged counts (:func:`_equal_charge_means`).
 
     Only pairs whose baselines have at least :data:`MIN_SEEDS` seeds enter. Each arm is
     aggregated over the entered pairs where it has at least :data:`MIN_SEEDS` seeds
@@ -279,11 +308,15 @@ def aggregate(rows: Sequence[dict[str, Any]], regime: str, learner: str, pairs: 
     for arm in iqm:
         if ":" not in arm:
             continue
-        on, seeds = arm_pairs[arm], common_seeds(arm_pairs[arm], [arm, best])
+        on = arm_pairs[arm]
+        charged = {p: _equal_charge_means(rows, p, regime, learner, arm, best) for p in on}
+        seeds = sorted(set.intersection(*(set(charged[p]) for p in on)))
+        if len(seeds) < MIN_SEEDS:
+            continue
+        x = [np.array([[charged[p][s][k] for p in on] for s in seeds]) for k in (0, 1)]
         with _quiet_arch():
             pt, iv = library.get_interval_estimates(
-                {"x": [matrix(arm, on, seeds), matrix(best, on, seeds)]}, metrics.probability_of_improvement,
-                reps=_REPS, random_state=rs,
+                {"x": x}, metrics.probability_of_improvement, reps=_REPS, random_state=rs,
             )
         poi[arm] = (float(np.ravel(pt["x"])[0]), float(np.ravel(iv["x"])[0]), float(np.ravel(iv["x"])[1]))
     return {"iqm": iqm, "poi": poi, "baseline": best, "n_seeds": min(arm_seeds.values()), "pairs": used_pairs,

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from gym_transfer._io import atomic_write
 from gym_transfer.benchmark.metrics import verdict_table
 from gym_transfer.benchmark.pairs import get_pair
 from gym_transfer.benchmark.plots import arm_label, plot_aggregate, plot_pair
@@ -61,14 +62,15 @@ def write_report(out_dir: str | os.PathLike[str], rows: Sequence[dict[str, Any]]
     files["aggregate"], files["aggregate_numbers"] = plot_aggregate(ok, out / "aggregate.png")
     table = verdict_table(ok)
     path = out / "metrics.csv"
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(_METRIC_COLUMNS)
         for m in table:
             w.writerow([m.get(c, "") for c in _METRIC_COLUMNS])
     files["metrics"] = path
     md = out / "verdicts.md"
-    md.write_text(verdict_markdown(table), encoding="utf-8")
+    with atomic_write(md, "w") as fh:
+        fh.write(verdict_markdown(table))
     files["verdicts"] = md
     files["table"] = table
     return files

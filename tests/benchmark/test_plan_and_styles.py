@@ -5,6 +5,8 @@ from __future__ import annotations
 import itertools
 import math
 
+import pytest
+
 from gym_transfer.benchmark import BenchmarkConfig
 from gym_transfer.benchmark.pairs import PAIRS, regimes_of
 from gym_transfer.benchmark.plots import arm_style
@@ -79,3 +81,69 @@ def test_aggregate_takes_each_arm_over_its_own_pairs_and_skips_thin_pairs() -> N
     assert agg["baseline"] == "random-episodes" and agg["arm_seeds"]["guided:reference"] == 20
     assert agg["poi"]["guided:reference"][0] == 1.0 and agg["poi"]["nearest:paper"][0] == 0.0
     assert agg["iqm"]["random-episodes"][0] == 0.5  # 250 / 500
+
+
+def test_aggregate_probability_of_improvement_is_at_equal_charged_samples() -> None:
+    # The baseline scores n / 10 at n = 1,000 … 4,000 (its mean over its grid: 250). A
+    # transfer arm run at raw n = 1,000 and 2,000 is charged 2,000 more samples (χ's pool),
+    # 3,000 and 4,000, where the baseline scores 300 and 400 (mean 350). An arm scoring 280
+    # is worse at equal charge on every seed (probability of improvement 0); compared with
+    # the baseline's mean over its own raw grid (the bug this catches) it would win on
+    # every seed (280 > 250). An arm scoring 360 wins either way.
+    from gym_transfer.benchmark.metrics import aggregate
+
+    rows = []
+    for pair in ("ip-to-cartpole", "mc-to-cartpole"):
+        for s in range(20):
+            for n in (1000, 2000, 3000, 4000):
+                rows.append({"pair": pair, "regime": "episodic", "learner": "lspi", "arm": "random-episodes",
+                             "n_samples": n, "seed": s, "kind": "baseline", "charged_samples": n,
+                             "score": n / 10 + 0.01 * s, "error": ""})
+            for n in (1000, 2000):
+                for arm, score in (("nearest:paper", 280.0), ("guided:paper", 360.0)):
+                    rows.append({"pair": pair, "regime": "episodic", "learner": "lspi", "arm": arm,
+                                 "n_samples": n, "seed": s, "kind": "transfer", "charged_samples": n + 2000,
+                                 "score": score + 0.01 * s, "error": ""})
+    agg = aggregate(rows, "episodic", "lspi", ["ip-to-cartpole", "mc-to-cartpole"])
+    assert agg["baseline"] == "random-episodes"
+    assert agg["poi"]["nearest:paper"][0] == 0.0
+    assert agg["poi"]["guided:paper"][0] == 1.0
+    # the IQM still describes each arm's own curve over its raw grid: IQM over seeds of
+    # (280 + 0.01 s) / 500, the middle half of s = 0 … 19 averaging 9.5
+    assert abs(agg["iqm"]["nearest:paper"][0] - (280 + 0.095) / 500) < 1e-9
+
+
+def test_benchmark_report_tables_are_written_atomically(tmp_path, monkeypatch) -> None:
+    # metrics.csv and verdicts.md replace the old files whole or not at all: a write that
+    # fails half-way (here the CSV writer, after the header) leaves the old file as it
+    # was and no temporary behind. Writing in place (the old code) truncated it.
+    import csv as csv_module
+
+    from gym_transfer.benchmark import report
+
+    rows = []
+    for s in range(2):
+        for arm, score in (("random-episodes", 100.0), ("nearest:paper", 50.0)):
+            rows.append({"pair": "ip-to-cartpole", "regime": "episodic", "learner": "lspi", "arm": arm,
+                         "n_samples": 500, "seed": s, "kind": "transfer" if ":" in arm else "baseline",
+                         "charged_samples": 500, "score": score + s, "error": ""})
+    report.write_report(tmp_path, rows)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert "Inverted Pendulum → CartPole" in before["verdicts.md"].decode("utf-8")  # UTF-8 whatever the locale
+    real_writer = csv_module.writer
+
+    class _Writer:
+        def __init__(self, fh):
+            self.inner, self.n = real_writer(fh), 0
+
+        def writerow(self, row):
+            self.n += 1
+            if self.n == 2:
+                raise OSError("disk full")
+            self.inner.writerow(row)
+
+    monkeypatch.setattr(report.csv, "writer", _Writer)
+    with pytest.raises(OSError, match="disk full"):
+        report.write_report(tmp_path, rows)
+    assert (tmp_path / "metrics.csv").read_bytes() == before["metrics.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before)
