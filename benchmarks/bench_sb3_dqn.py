@@ -47,25 +47,15 @@ from stable_baselines3.common.callbacks import BaseCallback
 import gym_transfer
 from gym_transfer import Transitions, collect_transitions
 from gym_transfer.agents import transfer_diagnostics
+from gym_transfer.benchmark.dqn import DQN_DEFAULTS
 from gym_transfer.sb3 import TransferReplayBuffer, prefill_replay_buffer
 
 CAP = 3000  # control-step cap (PoleSwingUp-v0's max_episode_steps)
 THRESHOLD = 500  # control steps to reach
 
-# rl-baselines3-zoo hyperparams/dqn.yml, CartPole-v1 (the closest published setting).
-ZOO_DQN: dict[str, Any] = {
-    "learning_rate": 2.3e-3,
-    "batch_size": 64,
-    "buffer_size": 100_000,
-    "learning_starts": 1000,
-    "gamma": 0.99,
-    "target_update_interval": 10,
-    "train_freq": 256,
-    "gradient_steps": 128,
-    "exploration_fraction": 0.16,
-    "exploration_final_eps": 0.04,
-    "policy_kwargs": {"net_arch": [256, 256]},
-}
+# rl-baselines3-zoo hyperparams/dqn.yml, CartPole-v1 (the closest published setting): the
+# benchmark's DQN settings with the zoo's own [256, 256] network.
+ZOO_DQN: dict[str, Any] = dict(DQN_DEFAULTS, policy_kwargs={"net_arch": [256, 256]})
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
