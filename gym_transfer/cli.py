@@ -472,7 +472,8 @@ def _add_benchmark_parser(sub: Any) -> None:
     bench.add_argument("--learners", type=_str_list, default=("lspi",),
                        help="comma-separated: lspi, fqi, dqn (SB3 DQN: episodic regime, n = env steps)")
     bench.add_argument("--mappings", type=_str_list, default=("paper", "reference"),
-                       help="χ of the transfer arms: paper (InterTaskMapping), reference (hand-coded)")
+                       help="χ of the transfer arms: paper (InterTaskMapping), reference (hand-coded), "
+                            "dynamics (DynamicsConsistentMapping)")
     bench.add_argument("--grid", type=_grid, default=tuple(range(500, 5001, 500)),
                        help="raw sample counts: start:stop:step or a comma list")
     bench.add_argument("--fqi-grid", type=_grid, default=None, help="sub-grid of the FQI family (default --grid)")

@@ -17,10 +17,13 @@ episodic       ``guided:<χ>``        transfer   n real episodes + χ's target s
 
 ``<χ>`` is ``paper`` (the paper's :class:`~gym_transfer.mapping.InterTaskMapping`, fitted
 on target samples of the regime: uniform states in the generative regime, random
-episodes in the episodic one) or ``reference`` (the pair's hand-coded mapping, which needs
-no target samples to fit but gets the same pool for "nearest"). ``guided`` maps the
-target state to the source, takes π*_s's action and maps it back: it needs an
-*invertible* mapping, which ``reference`` is and ``paper`` is not.
+episodes in the episodic one), ``dynamics`` (the
+:class:`~gym_transfer.mapping.DynamicsConsistentMapping`, fitted on the same samples) or
+``reference`` (the pair's hand-coded mapping, which needs no target samples to fit but
+gets the same pool for "nearest"). Both learned mappings are charged their target
+samples in every arm. ``guided`` maps the target state to the source, takes π*_s's
+action and maps it back: it needs an *invertible* mapping, which ``reference`` and
+``dynamics`` are and ``paper`` is not.
 
 The ``dqn`` learner (SB3's DQN, :mod:`gym_transfer.benchmark.dqn`) is online: n is its
 budget of environment steps, and it runs the episodic regime only, with its own arms:
@@ -49,7 +52,8 @@ from gym_transfer._validation import check_in_range, check_positive_int, param_e
 from gym_transfer.benchmark.pairs import REGIMES, get_pair, regimes_of
 
 __all__ = [
-    "BenchmarkConfig", "BASELINE_ARMS", "TRANSFER_ARMS", "LEARNERS", "MAPPINGS", "RunSpec", "baseline_arms",
+    "BenchmarkConfig", "BASELINE_ARMS", "TRANSFER_ARMS", "LEARNERS", "MAPPINGS", "LEARNED_MAPPINGS", "RunSpec",
+    "baseline_arms",
     "transfer_arms",
 ]
 
@@ -84,7 +88,11 @@ def transfer_arms(regime: str, learner: str | None = None) -> tuple[str, ...]:
 
 
 #: Mapping kinds; whether each is invertible (the "guided" arm needs one).
-MAPPINGS: dict[str, bool] = {"paper": False, "reference": True}
+MAPPINGS: dict[str, bool] = {"paper": False, "reference": True, "dynamics": True}
+
+#: The mapping kinds fitted from samples (the rest are built): each is fitted once per
+#: ``(pair, regime, seed)`` with :func:`gym_transfer.mapping.fit_mapping` and this method.
+LEARNED_MAPPINGS: dict[str, str] = {"paper": "paper", "dynamics": "dynamics"}
 
 #: ``(pair, regime, learner, arm, n_samples, seed)``
 RunSpec = tuple[str, str, str, str, int, int]
@@ -118,7 +126,7 @@ class BenchmarkConfig:
         Pair ids (:data:`gym_transfer.benchmark.pairs.PAIRS`).
     regimes : tuple of {"generative", "episodic"}
     learners : tuple of {"lspi", "fqi", "dqn"}
-    mappings : tuple of {"paper", "reference"}
+    mappings : tuple of {"paper", "reference", "dynamics"}
         The χ of the transfer arms; "reference" is skipped on pairs that have none.
     grid : tuple of int
         Raw sample counts n of the LSPI family.

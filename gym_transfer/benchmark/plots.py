@@ -34,10 +34,11 @@ ARM_NAMES = {
     "online": "plain DQN (empty buffer)",
     "prefill": "χ-mapped π*_s prefilled into DQN's buffer",
 }
-_MAPPING_NAMES = {"paper": "paper's χ", "reference": "hand-coded χ"}
+_MAPPING_NAMES = {"paper": "paper's χ", "reference": "hand-coded χ", "dynamics": "dynamics-learned χ"}
 _LEARNER_NAMES = {"lspi": "LSPI / TrLSPI", "fqi": "FQI / TrFQI", "dqn": "DQN (SB3)"}
 #: One colour and marker per arm, the same in every panel and figure (baselines dark,
-#: transfer arms coloured; the paper's χ squares, the hand-coded χ circles).
+#: transfer arms coloured; the paper's χ squares, the hand-coded χ circles, the
+#: dynamics-learned χ diamonds).
 ARM_STYLES: dict[str, tuple[str, str]] = {
     "uniform": ("#222222", "o"),
     "random-episodes": ("#666666", "v"),
@@ -47,11 +48,14 @@ ARM_STYLES: dict[str, tuple[str, str]] = {
     "nearest:paper": ("#17becf", "s"),
     "nearest:reference": ("#1f77b4", "o"),
     "guided:reference": ("#2ca02c", "o"),
+    "simulate:dynamics": ("#bcbd22", "D"),
+    "nearest:dynamics": ("#9edae5", "D"),
+    "guided:dynamics": ("#98df8a", "D"),
     "online": ("#222222", "o"),
     "prefill:paper": ("#e377c2", "s"),
     "prefill:reference": ("#9467bd", "o"),
 }
-_SPARE = ["#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a"]
+_SPARE = ["#7f7f7f", "#aec7e8", "#c49c94", "#f7b6d2"]
 
 
 def arm_style(arm: str) -> tuple[str, str]:

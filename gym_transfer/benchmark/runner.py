@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 from gym_transfer._io import atomic_write
 from gym_transfer._threads import deterministic_threads
 from gym_transfer._validation import param_error
-from gym_transfer.benchmark.config import BenchmarkConfig
+from gym_transfer.benchmark.config import LEARNED_MAPPINGS, BenchmarkConfig
 from gym_transfer.benchmark.runs import COLUMN_DOCS, KEY, build_mapping, empty_row, execute_run
 from gym_transfer.experiments.records import append_rows, finished_keys, read_rows, run_key
 from gym_transfer.experiments.sweep import _joblib_backend, _stream, available_backends
@@ -84,13 +84,15 @@ def _check_config_file(out: Path, config: BenchmarkConfig) -> None:
         fh.write(json.dumps(payload, indent=2))
 
 
-def _mapping_task(config: BenchmarkConfig, out: str, pair: str, regime: str, seed: int) -> tuple[tuple[str, str, int], str]:
+def _mapping_task(config: BenchmarkConfig, out: str, pair: str, regime: str, mapping: str,
+                  seed: int) -> tuple[tuple[str, str, str, int], str]:
     try:
         with deterministic_threads():
-            build_mapping(config, out, pair, regime, "paper", seed)
-        return (pair, regime, seed), ""
+            build_mapping(config, out, pair, regime, mapping, seed)
+        return (pair, regime, mapping, seed), ""
     except Exception as exc:
-        return (pair, regime, seed), f"χ of {pair}/{regime}/seed {seed} failed: {type(exc).__name__}: {exc}"
+        return (pair, regime, mapping, seed), (f"{mapping} χ of {pair}/{regime}/seed {seed} failed: "
+                                               f"{type(exc).__name__}: {exc}")
 
 
 def run_benchmark(
@@ -143,11 +145,12 @@ def run_benchmark(
     # pinned here too, as run_sweep is: OpenBLAS obeys only the main thread, whose count
     # the threading backend's workers share
     with deterministic_threads(), _joblib_backend(backend, n_jobs, None) as pkw:
-        # 1. the paper's χ of each (pair, regime, seed), once, saved
-        chis = sorted({(p, r, s) for (p, r, _, a, _, s) in todo if a.endswith(":paper")})
-        errors: dict[tuple[str, str, int], str] = {}
+        # 1. each learned χ of each (pair, regime, seed), once, saved
+        chis = sorted({(p, r, a.split(":")[1], s) for (p, r, _, a, _, s) in todo
+                       if ":" in a and a.split(":")[1] in LEARNED_MAPPINGS})
+        errors: dict[tuple[str, str, str, int], str] = {}
         if chis:
-            tasks = [delayed(_mapping_task)(config, str(out), p, r, s) for p, r, s in chis]
+            tasks = [delayed(_mapping_task)(config, str(out), p, r, m, s) for p, r, m, s in chis]
             with tqdm(total=len(tasks), desc="fit χ per pair, regime, seed", disable=verbose <= 0) as bar:
                 for key, err in _stream(pkw, tasks, chunk=max(1, abs(n_jobs))):
                     if err:
@@ -158,7 +161,7 @@ def run_benchmark(
         failed = []
         tasks = []
         for spec in todo:
-            err = errors.get((spec[0], spec[1], spec[5])) if spec[3].endswith(":paper") else None
+            err = errors.get((spec[0], spec[1], spec[3].split(":")[-1], spec[5]))
             if err:
                 row = empty_row(spec)
                 row["error"] = err

@@ -28,7 +28,7 @@ import numpy as np
 import gym_transfer
 from gym_transfer._io import atomic_write
 from gym_transfer._threads import deterministic_threads
-from gym_transfer.benchmark.config import LEARNERS, BenchmarkConfig, RunSpec
+from gym_transfer.benchmark.config import LEARNED_MAPPINGS, LEARNERS, BenchmarkConfig, RunSpec
 from gym_transfer.benchmark.pairs import BenchmarkPair, get_pair, reference_mapping
 from gym_transfer.experiments.runs import run_error
 from gym_transfer.experiments.seeding import derive_seed
@@ -161,10 +161,11 @@ def _chi_target(config: BenchmarkConfig, pair: BenchmarkPair, regime: str, seed:
 
 
 @functools.lru_cache(maxsize=16)
-def _load_chi(path: str, mtime_ns: int) -> Any:
-    from gym_transfer.mapping import InterTaskMapping
+def _load_chi(path: str, mtime_ns: int, mapping: str) -> Any:
+    from gym_transfer.mapping import HandCodedMapping, InterTaskMapping
 
-    return InterTaskMapping.load(path)
+    # a saved DynamicsConsistentMapping is its affine map: it loads as a HandCodedMapping
+    return (InterTaskMapping if mapping == "paper" else HandCodedMapping).load(path)
 
 
 def mapping_path(out_dir: str | os.PathLike[str], pair_id: str, regime: str, mapping: str, seed: int) -> Path:
@@ -174,19 +175,22 @@ def mapping_path(out_dir: str | os.PathLike[str], pair_id: str, regime: str, map
 def build_mapping(
     config: BenchmarkConfig, out_dir: str | os.PathLike[str], pair_id: str, regime: str, mapping: str, seed: int
 ) -> tuple[Any, float]:
-    """The seed's fitted χ and its fit time; the paper's χ is saved under ``out_dir``
-    and loaded again by later runs (the reference mapping is rebuilt: it costs nothing).
+    """The seed's fitted χ and its fit time; a learned χ (:data:`LEARNED_MAPPINGS`) is
+    saved under ``out_dir`` and loaded again by later runs (the reference mapping is
+    rebuilt: it costs nothing).
 
     χ's source samples are random source samples, its target samples random target
     samples of the regime (uniform states / random-policy episodes); they are the pool of
     "nearest".
     """
-    from gym_transfer.mapping import InterTaskMapping
+    from gym_transfer.mapping import InterTaskMapping, fit_mapping
 
     pair = get_pair(pair_id)
     if mapping == "reference":
         # only the pool: the hand-coded map learns nothing from the source samples
         return reference_mapping(pair).fit(None, _chi_target(config, pair, regime, seed)), math.nan
+    if mapping not in LEARNED_MAPPINGS:
+        raise ValueError(f"unknown mapping kind {mapping!r}")
     path = mapping_path(out_dir, pair_id, regime, mapping, seed)
     meta_path = path.with_suffix(".json")
     if path.exists() and meta_path.exists():
@@ -195,13 +199,20 @@ def build_mapping(
         # χ depends on these settings only (a learner's options leave it unchanged)
         if isinstance(key, dict) and all(key.get(k) == config.result_key()[k] for k in _CHI_KEY):
             # loaded once per process and seed (transfer does not change a fitted χ)
-            return _load_chi(str(path), path.stat().st_mtime_ns), float(meta["fit_time_s"])
+            chi = _load_chi(str(path), path.stat().st_mtime_ns, mapping)
+            if mapping != "paper":  # a HandCodedMapping saves its map, not its pools
+                chi.fit(None, _chi_target(config, pair, regime, seed))
+            return chi, float(meta["fit_time_s"])
     src, tgt = _chi_source(config, pair, regime, seed), _chi_target(config, pair, regime, seed)
-    chi = InterTaskMapping(random_state=derive_seed(config.base_seed, _CHI_FIT, _crc(pair_id, regime), seed), verbose=0)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        chi.fit(src, tgt)
+        if mapping == "paper":  # the seed of the suite's first runs, kept so that their χ stay valid
+            chi = InterTaskMapping(random_state=derive_seed(config.base_seed, _CHI_FIT, _crc(pair_id, regime), seed),
+                                   verbose=0).fit(src, tgt)
+        else:
+            chi = fit_mapping(src, tgt, method=LEARNED_MAPPINGS[mapping],
+                              random_state=derive_seed(config.base_seed, _CHI_FIT, _crc(pair_id, regime, mapping), seed))
     fit_time = time.perf_counter() - t0
     path.parent.mkdir(parents=True, exist_ok=True)
     chi.save(path)
@@ -286,7 +297,9 @@ def _train(config: BenchmarkConfig, out_dir: str, spec: RunSpec, row: dict[str, 
         return agent, train
     how, mapping_kind = arm.split(":")
     chi, fit_time = build_mapping(config, out_dir, pair_id, regime, mapping_kind, seed)
-    n_chi_target = len(chi.target_) if mapping_kind == "paper" or how == "nearest" else 0
+    # a learned χ is charged its target samples in every arm; the hand-coded one only
+    # where "nearest" draws from its pool
+    n_chi_target = len(chi.target_) if mapping_kind in LEARNED_MAPPINGS or how == "nearest" else 0
     row.update(kind="transfer", chi_fit_time_s=fit_time)
     if how == "guided":
         policy = _GuidedPolicy(chi, source_policy(pair_id, config.base_seed), n_actions, config.epsilon,

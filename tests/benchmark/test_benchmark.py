@@ -205,3 +205,30 @@ def test_cli_tiny_run_writes_the_report(tmp_path: Any, cheap_source_policy: Any)
         assert (out / name).exists(), name
     text = (out / "verdicts.md").read_text()
     assert "Inverted Pendulum → CartPole" in text and "χ-guided episodes (hand-coded χ)" in text
+
+
+def test_dynamics_learned_mapping_arms_charges_and_artefact(tmp_path: Any, cheap_source_policy: Any) -> None:
+    # The dynamics-consistent χ is learned (fit_mapping, once per pair, regime and seed,
+    # saved), invertible (so it has a guided arm) and charged its target samples in every
+    # arm, unlike the hand-coded χ.
+    from gym_transfer.benchmark.runs import build_mapping, mapping_path
+
+    cfg = BenchmarkConfig(**{**TINY, "mappings": ("dynamics",), "seeds": (0,), "grid": (60,)})
+    assert cfg.arms("ip-to-cartpole", "episodic") == ("random-episodes", "eps-greedy", "nearest:dynamics",
+                                                      "guided:dynamics")
+    assert BenchmarkConfig(pairs=("mc-to-psu",), mappings=("paper", "dynamics")).arms("mc-to-psu", "episodic") == (
+        "random-episodes", "eps-greedy", "nearest:paper", "nearest:dynamics", "guided:dynamics")
+    rows = {r["arm"]: r for r in run_benchmark(cfg, tmp_path, verbose=0).rows}
+    assert all(not r["error"] for r in rows.values()), [r["error"] for r in rows.values()]
+    assert rows["nearest:dynamics"]["charged_samples"] == 80  # the pool, which also fit χ
+    assert rows["guided:dynamics"]["charged_samples"] == 60 + 80 and rows["guided:dynamics"]["n_train"] == 60
+    assert rows["guided:dynamics"]["chi_fit_time_s"] > 0
+    path = mapping_path(tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
+    assert path.exists() and path.with_suffix(".json").exists()
+    # loaded back: the same map, with its pool attached again for "nearest"
+    loaded, _ = build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
+    path.unlink()
+    refit, _ = build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
+    x = np.random.default_rng(0).uniform(-1, 1, size=(7, 2))
+    np.testing.assert_allclose(loaded.map_states(x), refit.map_states(x), rtol=0, atol=1e-12)
+    assert len(loaded.target_) == 80 and np.array_equal(loaded.action_map_, refit.action_map_)
