@@ -278,7 +278,8 @@ class RBFBasis(Basis):
             if widths is None:
                 raise param_error("widths", owner, "given together with 'centers'", None)
             w = check_finite_array(widths, "widths", owner)
-            w = np.broadcast_to(w, c.shape).copy() if w.ndim < 2 else w
+            if w.ndim < 2 and w.shape in ((), (1,), (c.shape[1],)):
+                w = np.broadcast_to(w, c.shape).copy()
             if w.shape != c.shape or np.any(w <= 0):
                 raise param_error(
                     "widths", owner, f"positive, a scalar or of shape ({c.shape[1]},) or {c.shape}", f"shape {w.shape}"
@@ -288,9 +289,10 @@ class RBFBasis(Basis):
                 raise param_error("centers", owner, "given, or 'low' and 'high' for a grid", None)
             lo, hi = _bounds_pair(low, high, owner)
             d = lo.size
-            counts = np.broadcast_to(np.asarray(n_centers), (d,))
-            if not np.issubdtype(counts.dtype, np.integer) or np.any(counts < 1):
+            counts = np.asarray(n_centers)
+            if counts.shape not in ((), (d,)) or not np.issubdtype(counts.dtype, np.integer) or np.any(counts < 1):
                 raise param_error("n_centers", owner, f"an int >= 1 or {d} of them", n_centers)
+            counts = np.broadcast_to(counts, (d,))
             if isinstance(width_scale, bool) or not isinstance(width_scale, int | float) or width_scale <= 0:
                 raise param_error("width_scale", owner, "a positive real number", width_scale)
             axes, sig = [], []

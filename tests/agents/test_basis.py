@@ -94,6 +94,11 @@ def test_state_round_trip(basis):
         (RBFBasis, dict(centers=np.zeros((2, 2))), "widths", "given together with 'centers'", "None"),
         (RBFBasis, dict(), "centers", "given, or 'low' and 'high' for a grid", "None"),
         (RBFBasis, dict(low=[0, 0], high=[1, 1], n_centers=0), "n_centers", "an int >= 1 or 2 of them", "0"),
+        # a count per dimension of the wrong length (numpy's broadcast error before)
+        (RBFBasis, dict(low=[0, 0], high=[1, 1], n_centers=[3, 3, 3]), "n_centers", "an int >= 1 or 2 of them",
+         "[3, 3, 3]"),
+        (RBFBasis, dict(centers=np.zeros((4, 2)), widths=[1.0, 1.0, 1.0]), "widths",
+         "positive, a scalar or of shape (2,) or (4, 2)", "'shape (3,)'"),
         (RBFBasis, dict(low=[0, 0], high=[1, 1], width_scale=0), "width_scale", "a positive real number", "0"),
         (RBFBasis, dict(low=[1.0], high=[0.0]), "low/high", "arrays of one shape with low < high", "([1.0], [0.0])"),
         (PolynomialBasis, dict(obs_dim=0), "obs_dim", "an int >= 1", "0"),
