@@ -184,28 +184,67 @@ def _p_floor(n_pairs: int) -> float:
     return min(1.0, 2.0 / 2.0 ** n_pairs) if n_pairs > 0 else 1.0
 
 
+def _learner_of(methods: Sequence[str]) -> dict[str, str]:
+    """The learner of each learned-mapping method among ``methods`` (:data:`.learned.LEARNED`)."""
+    from gym_transfer.experiments.learned import LEARNED
+
+    return {m: str(LEARNED[m][0].params["learner"]) for m in methods if m in LEARNED}
+
+
+#: Column titles of :func:`plot_results` for the learned-mapping methods, by learner.
+_LEARNER_TITLES = {
+    "gromov-wasserstein": "TrLSPI through a Gromov–Wasserstein χ (beyond the paper)",
+    "dynamics": "TrLSPI through a dynamics-consistent affine χ (beyond the paper)",
+}
+
+
 def _panel_groups(methods: Sequence[str], kinds: Mapping[str, str]) -> list[list[str]]:
     """Methods per column of :func:`plot_results`, at most :data:`MAX_CURVES` each.
 
-    All methods in one column when they fit. Otherwise the first column holds the
-    baselines and the paper's own transfer modes (those not in
-    :data:`~gym_transfer.experiments.variants.VARIANTS`), and each further column repeats
-    the first baseline as the reference beside up to ``MAX_CURVES - 1`` other methods.
+    All methods in one column when they fit. Otherwise one column per family of transfer
+    methods, in this order: the paper's own transfer modes; the learned-mapping methods of
+    each learner (:data:`~gym_transfer.experiments.learned.LEARNED`), one learner per
+    column; the variants (:data:`~gym_transfer.experiments.variants.VARIANTS`). A column
+    shows every baseline beside its family when they fit, else the first baseline as the
+    reference. The first column always holds every baseline.
     """
-    from gym_transfer.experiments.variants import VARIANTS
-
     if len(methods) <= MAX_CURVES:
         return [list(methods)]
     base = [m for m in methods if kinds[m] == "baseline"]
     if len(base) >= MAX_CURVES - 1:  # many baselines: plain chunks
         ms = list(methods)
         return [ms[i:i + MAX_CURVES] for i in range(0, len(ms), MAX_CURVES)]
-    paper = [m for m in methods if kinds[m] != "baseline" and m not in VARIANTS]
-    first = base + paper[:MAX_CURVES - len(base)]
-    rest = [m for m in methods if m not in first]
-    ref = base[:1]
-    step = MAX_CURVES - len(ref)
-    return [first] + [ref + rest[i:i + step] for i in range(0, len(rest), step)]
+    from gym_transfer.experiments.variants import VARIANTS
+
+    learner = _learner_of(methods)
+    transfer = [m for m in methods if kinds[m] != "baseline"]
+    families = [[m for m in transfer if m not in VARIANTS and m not in learner]]
+    families += [[m for m in transfer if learner.get(m) == name] for name in dict.fromkeys(learner.values())]
+    families = [f for f in families if f]
+    others = [m for m in transfer if not any(m in f for f in families)]
+    groups: list[list[str]] = []
+    for fam in [*families, others]:
+        ref = base if not groups or len(base) + len(fam) <= MAX_CURVES else base[:1]
+        step = MAX_CURVES - len(ref)
+        groups += [ref + fam[i:i + step] for i in range(0, len(fam), step)]
+    return groups or [base]
+
+
+def _panel_title(group: Sequence[str], kinds: Mapping[str, str]) -> str:
+    """What a column of :func:`plot_results` compares, named from the methods it holds."""
+    from gym_transfer.experiments.variants import VARIANTS
+
+    transfer = [m for m in group if kinds[m] != "baseline"]
+    learners = set(_learner_of(transfer).values())
+    if not transfer:
+        return "random sampling"
+    if len(learners) == 1 and len(_learner_of(transfer)) == len(transfer):
+        return _LEARNER_TITLES.get(next(iter(learners)), "TrLSPI through a learned χ (beyond the paper)")
+    if all(m in PAPER_TRANSFER_METHODS for m in transfer):
+        return "the paper's comparison: random samples vs TrLSPI through its χ"
+    if all(m in VARIANTS for m in transfer):
+        return "the paper's TrLSPI with options beyond the paper (docs/variants.md)"
+    return "random samples vs transfer"
 
 
 def plot_results(
@@ -330,12 +369,8 @@ def plot_results(
             axes[row, col].grid(alpha=0.3, which="major")
             axes[row, col].set_title(f"({letters[row * ncol + col]})", loc="left", fontweight="bold")
     if ncol > 1:
-        # without either of the paper's TrLSPI modes, the first column is not the paper's comparison
-        first = "the paper's comparison" if any(m in PAPER_TRANSFER_METHODS for m in groups[0]) \
-            else "beyond the paper"
-        axes[0, 0].set_title(first, loc="center", fontsize=10)
-        for col in range(1, ncol):
-            axes[0, col].set_title("variants beyond the paper", loc="center", fontsize=10)
+        for col, group in enumerate(groups):
+            axes[0, col].set_title(_panel_title(group, kinds), loc="center", fontsize=10)
     n_min = min(seed_counts, default=0)
     sub = f"mean over seeds, shaded: {level:.0%} bootstrap interval over seeds"
     warn = seed_warning(n_min, level=level) if seed_counts else None

@@ -127,8 +127,43 @@ def test_figure_of_a_sweep_without_the_papers_modes(tmp_path, monkeypatch):
     saved = _capture_figure(monkeypatch)
     plot_results(rows, tmp_path / "fig.png", max_control_steps=3000)
     (fig,) = saved
-    assert fig.axes[0].get_title(loc="center") == "beyond the paper"
+    # one column per learner, each with both random schemes, titled by what it compares
+    assert [ax.get_title(loc="center") for ax in fig.axes[:2]] == [
+        "TrLSPI through a Gromov–Wasserstein χ (beyond the paper)",
+        "TrLSPI through a dynamics-consistent affine χ (beyond the paper)"]
+    for ax, learner in zip(fig.axes[:2], ("GW", "dynamics"), strict=True):
+        labels = sorted(ln.get_label().split(" (")[0] for ln in ax.get_lines() if len(ln.get_xdata()) > 1
+                        and not ln.get_label().startswith("_"))
+        assert labels == ["Random, episodes", "Random, uniform states",
+                          f"TrLSPI, nearest, {learner} χ", f"TrLSPI, simulate, {learner} χ"]
     legend = fig.axes[2].get_legend()
     star = next(h for t, h in zip(legend.get_texts(), legend.legend_handles, strict=True)
                 if t.get_text().endswith("TrLSPI"))
     assert to_rgba(star.get_color()) == to_rgba("k")
+
+
+def test_panel_groups_one_column_per_family_with_its_title():
+    # --methods all: the paper's modes, then each learner, then the variants, each column with a
+    # reference baseline and a title naming what it compares.
+    from gym_transfer.experiments.report import MAX_CURVES, _panel_groups, _panel_title
+
+    base = ["random-uniform", "random-episodes"]
+    paper = ["trlspi-nearest", "trlspi-simulate"]
+    gw = ["trlspi-gw-nearest", "trlspi-gw-simulate"]
+    dyn = ["trlspi-dynamics-nearest", "trlspi-dynamics-simulate"]
+    var = ["trlspi-simulate-allactions", "trlspi-nearest-unique-mix50"]
+    methods = [*base, *var[:1], *paper, *dyn, *gw, *var[1:]]  # registry order need not be family order
+    kinds = {m: "baseline" if m in base else "transfer" for m in methods}
+    groups = _panel_groups(methods, kinds)
+    assert groups == [[*base, *paper], [*base, *dyn], [*base, *gw], [*base, *var]]
+    assert all(len(g) <= MAX_CURVES for g in groups)
+    assert [_panel_title(g, kinds) for g in groups] == [
+        "the paper's comparison: random samples vs TrLSPI through its χ",
+        "TrLSPI through a dynamics-consistent affine χ (beyond the paper)",
+        "TrLSPI through a Gromov–Wasserstein χ (beyond the paper)",
+        "the paper's TrLSPI with options beyond the paper (docs/variants.md)"]
+    # a family longer than a column keeps its overflow in a further column with the reference
+    many = [*base, *paper, *var, "trlspi-simulate-allactions-mix50", "trlspi-simulate-posterior-allactions"]
+    groups = _panel_groups(many, {m: "baseline" if m in base else "transfer" for m in many})
+    assert groups[0] == [*base, *paper] and groups[1][0] == "random-uniform" and len(groups[1]) == MAX_CURVES
+    assert sorted(m for g in groups for m in g if m not in base) == sorted(many[2:])
