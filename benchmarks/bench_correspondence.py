@@ -245,7 +245,8 @@ def _plot(summary: dict[str, Any], col: Any, rng: np.random.Generator) -> None:
 
     panels = [("r2_min", "min R² over the state dimensions\n(vs. reference, best symmetry; floored at −1)", (-1.0, 1.05)),
               ("dynamics_score", "dynamics score\n(0 consistent, 1 random pairing)", (0.0, None)),
-              ("transfer_efficiency", "transfer efficiency: TrLSPI mean steps\nwith χ ÷ with the reference (over seeds)", (0.0, None))]
+              ("transfer_efficiency", "crude transfer efficiency: TrLSPI-simulate mean steps with χ ÷ with\n"
+               "the reference (1 held-out set per seed; log scale)", (None, None))]
     methods = list(MAPPING_METHODS) + ["reference"]
     colors = {"paper": "tab:gray", "gromov-wasserstein": "tab:orange", "dynamics": "tab:blue",
               "reference": "black"}
@@ -277,18 +278,46 @@ def _plot(summary: dict[str, Any], col: Any, rng: np.random.Generator) -> None:
             ax.axhline(0.9, color="tab:green", lw=1, ls="--", label="goal 0.9")
         if key == "transfer_efficiency":
             ax.axhline(0.9, color="tab:green", lw=1, ls="--")
+            ax.axhline(1.0, color="gray", lw=0.8)
+            ax.set_yscale("log")
+            _plot_controlled_efficiency(ax, x + 1.5 * width)  # the reference slot: it has no bar here
         ax.set_title(title, fontsize=10)
         ax.set_xticks(x)
         ax.set_xticklabels([PAIR_LABELS[p].replace(" → ", "→\n", 1) for p in PAIRS], fontsize=8)
         ax.set_ylim(*ylim)
         ax.grid(axis="y", alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=9, frameon=False)
+    h2, l2 = axes[2].get_legend_handles_labels()
+    handles += [h for h, lab in zip(h2, l2, strict=True) if lab not in labels]
+    labels += [lab for lab in l2 if lab not in labels]
+    fig.legend(handles, labels, loc="lower center", ncol=6, fontsize=9, frameon=False)
     fig.suptitle("Mapping learners on task pairs with a known correspondence (mean over seeds, 95 % bootstrap "
                  "interval)", fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     fig.savefig(OUT / "correspondence.png", dpi=110)
     plt.close(fig)
+
+
+def _plot_controlled_efficiency(ax: Any, xs: np.ndarray) -> None:
+    """The dynamics learner's efficiency from bench_efficiency.py (``efficiency.csv``), beside its crude bar.
+
+    That design compares χ with the reference composed with χ's own symmetry, over several
+    held-out sets per seed; the crude bar compares with the plain reference on one set.
+    """
+    path = OUT / "efficiency.csv"
+    if not path.exists():
+        return
+    with path.open() as f:
+        rows = {r["pair"]: r for r in csv.DictReader(f)
+                if r["mode"] == "simulate" and r["ratio"] == "efficiency" and r["statistic"] == "mean"}
+    pts = [(xs[i], float(rows[p]["value"]), float(rows[p]["ci_low"]), float(rows[p]["ci_high"]),
+            f"{rows[p]['n_seeds']} × {rows[p]['reps_per_seed']}") for i, p in enumerate(PAIRS) if p in rows]
+    if not pts:
+        return
+    px, v, lo, hi, design = zip(*pts, strict=True)
+    ax.errorbar(px, v, yerr=[np.subtract(v, lo), np.subtract(hi, v)], fmt="D", ms=6, capsize=3, color="tab:blue",
+                markeredgecolor="k", label=f"dynamics-consistent, controlled design (efficiency.md; seeds × sets "
+                f"{'/'.join(sorted(set(design)))})")
 
 
 def main() -> None:
