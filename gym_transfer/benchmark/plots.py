@@ -94,6 +94,26 @@ def _arm_order(arm: str) -> tuple[int, int, str]:
     return (":" in arm, known.index(arm) if arm in known else len(known), arm)
 
 
+def _pack_arms(arms: list[str], most: int = 5) -> list[list[str]]:
+    """Split one (regime, learner)'s arms (baselines first, as :func:`_arm_order` sorts)
+    into panels of at most ``most`` curves: every panel repeats the baselines, and the
+    transfer arms of one χ stay together, packed in order."""
+    base = [a for a in arms if ":" not in a]
+    by_chi: dict[str, list[str]] = {}
+    for a in arms:
+        if ":" in a:
+            by_chi.setdefault(a.split(":")[1], []).append(a)
+    if len(arms) <= most or not by_chi:
+        return [arms]
+    packs: list[list[str]] = []
+    for group in by_chi.values():
+        if packs and len(base) + len(packs[-1]) + len(group) <= most:
+            packs[-1].extend(group)
+        else:
+            packs.append(list(group))
+    return [base + p for p in packs]
+
+
 def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathLike[str]) -> Path:
     """The figure of one pair; returns the PNG path written.
 
@@ -110,15 +130,27 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
 
     pair = get_pair(pair_id)
     mine = [r for r in rows if r["pair"] == pair_id]
-    panels = sorted({(r["regime"], r["learner"]) for r in mine}, key=lambda k: (k[0] != "generative", k[1]))
-    ncol = len(panels)
-    fig, axes = plt.subplots(1, ncol, figsize=(max(7.5, 5.0 * ncol), 6.0), squeeze=False, sharey=True)
+    groups = sorted({(r["regime"], r["learner"]) for r in mine}, key=lambda k: (k[0] != "generative", k[1]))
+    # one row of panels per (regime, learner); a row holds several panels where its arms
+    # are more than five curves: the baselines in each, the transfer arms packed by χ
+    layout = [[(regime, learner, arms) for arms in _pack_arms(
+        sorted({r["arm"] for r in mine if (r["regime"], r["learner"]) == (regime, learner)}, key=_arm_order))]
+        for regime, learner in groups]
+    packed = any(len(row) > 1 for row in layout)
+    if not packed:  # the groups side by side, as one row
+        layout = [[row[0] for row in layout]]
+    nrow, ncol = len(layout), max(len(row) for row in layout)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(7.5, 5.0 * ncol), 6.0 + 4.0 * (nrow - 1)), squeeze=False,
+                             sharey=True)
+    panels = [(axes[i][j], spec) for i, row in enumerate(layout) for j, spec in enumerate(row)]
+    for i, row in enumerate(layout):
+        for j in range(len(row), ncol):
+            axes[i][j].set_visible(False)
     handles: dict[str, Any] = {}
     pool_note = ""
     thin: set[str] = set()
     x_max = 0.0
-    for ax, (regime, learner) in zip(axes[0], panels, strict=True):
-        arms = sorted({r["arm"] for r in mine if (r["regime"], r["learner"]) == (regime, learner)}, key=_arm_order)
+    for ax, (regime, learner, arms) in panels:
         assert len(arms) <= 5, "at most five curves a panel"
         n_seeds: set[int] = set()
         columns = [a for a in arms if np.unique(curves(mine, pair_id, regime, learner, a)["charged"]).size == 1]
@@ -149,7 +181,7 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
                 h = ax.errorbar([xx], m, yerr=[m - lo, hi - m], fmt=marker, ms=6, color=color, capsize=3, lw=2)
                 handles.setdefault(arm, (h, f"{arm_label(arm)} ¹"))
                 pool_note = (f"¹ every n draws from χ's pool of {int(x[0]):,} target samples, so every n is charged "
-                             f"{int(x[0]):,}: one point, the mean over n = {c['n'].min():,}–{c['n'].max():,} "
+                             f"{int(x[0]):,}: one point, the mean over the arm's sample counts "
                              "(bar: 95 % CI over seeds; thin line: range of the per-n means)")
                 continue
             mean, lo, hi = _mean_band(c["score"])
@@ -159,17 +191,21 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
             handles.setdefault(arm, (h, arm_label(arm)))
         ax.axhline(pair.eval_cap, color="k", ls=":", lw=1)
         seeds_txt = "/".join(str(k) for k in sorted(n_seeds)) or "0"
-        ax.set_title(f"{regime} regime, {_LEARNER_NAMES.get(learner, learner)}\n"
+        chis = sorted({a.split(":")[1] for a in arms if ":" in a},
+                      key=lambda m: (list(_MAPPING_NAMES).index(m) if m in _MAPPING_NAMES else len(_MAPPING_NAMES), m))
+        chi_txt = f", {' / '.join(_MAPPING_NAMES.get(m, m) for m in chis)}" if packed else ""
+        ax.set_title(f"{regime} regime, {_LEARNER_NAMES.get(learner, learner)}{chi_txt}\n"
                      f"({seeds_txt} seeds; seed mean, 95 % CI)", fontsize=10)
         ax.set_xlabel("target samples charged (incl. those that fit χ)")
         ax.set_ylim(0, pair.eval_cap * 1.1)
         ax.grid(alpha=0.3)
-    for ax in axes[0]:
+    for ax, _ in panels:
         ax.set_xlim(0, x_max * 1.05 if x_max > 0 else 1)
         ax.text(0.99, pair.eval_cap / (pair.eval_cap * 1.1), "evaluation cap", transform=ax.transAxes,
                 ha="right", va="bottom", fontsize=8)
     better = "lower is better" if pair.goal_task else "higher is better"
-    axes[0][0].set_ylabel(f"{pair.score_name} (capped at {pair.eval_cap:,}; {better})")
+    for i in range(nrow):
+        axes[i][0].set_ylabel(f"{pair.score_name} (capped at {pair.eval_cap:,}; {better})")
     arms_all = sorted(handles, key=_arm_order)
     if thin:
         pool_note = (pool_note + "; " if pool_note else "") + (
@@ -185,7 +221,7 @@ def plot_pair(rows: Sequence[dict[str, Any]], pair_id: str, path: str | os.PathL
                bbox_to_anchor=(0.5, note_h + 0.01), ncol=1 if ncol == 1 else 2, fontsize=8, frameon=False)
     fig.suptitle(pair.name, fontsize=12)
     n_rows = math.ceil(len(arms_all) / (1 if ncol == 1 else 2))
-    fig.tight_layout(rect=(0, 0.04 + 0.033 * n_rows + note_h, 1, 1))
+    fig.tight_layout(rect=(0, (0.04 + 0.033 * n_rows) * (6.0 / fig.get_figheight()) + note_h, 1, 1))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)

@@ -26,7 +26,7 @@ def test_plan_keeps_each_pair_and_seed_together_largest_n_first() -> None:
 
 
 def test_one_style_per_arm_distinct_within_every_panel() -> None:
-    cfg = BenchmarkConfig(pairs=tuple(PAIRS), regimes=("episodic",))
+    cfg = BenchmarkConfig(pairs=tuple(PAIRS), regimes=("episodic",), mappings=("paper", "reference", "dynamics"))
     seen: dict[str, tuple[str, str]] = {}
     for p in PAIRS:
         for r in regimes_of(PAIRS[p]):
@@ -147,3 +147,21 @@ def test_benchmark_report_tables_are_written_atomically(tmp_path, monkeypatch) -
         report.write_report(tmp_path, rows)
     assert (tmp_path / "metrics.csv").read_bytes() == before["metrics.csv"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before)
+
+
+def test_more_than_five_arms_are_split_into_panels_of_at_most_five(tmp_path) -> None:
+    # Three χ on CartPole → PSU's episodic regime make 7 curves: two panels, each with
+    # both baselines, the arms of one χ kept together, none over five curves.
+    from gym_transfer.benchmark.plots import _pack_arms, plot_pair
+
+    arms = ["random-episodes", "eps-greedy", "nearest:paper", "nearest:reference", "guided:reference",
+            "nearest:dynamics", "guided:dynamics"]
+    packs = _pack_arms(arms)
+    assert packs == [["random-episodes", "eps-greedy", "nearest:paper", "nearest:reference", "guided:reference"],
+                     ["random-episodes", "eps-greedy", "nearest:dynamics", "guided:dynamics"]]
+    assert _pack_arms(arms[:5]) == [arms[:5]]  # five fit in one panel
+    rows = [{"pair": "cartpole-to-psu", "regime": "episodic", "learner": "lspi", "arm": a, "n_samples": n, "seed": s,
+             "kind": "transfer" if ":" in a else "baseline", "charged_samples": n + (2000 if ":" in a else 0),
+             "score": 100.0 + s, "error": ""} for a in arms for n in (500, 1000) for s in range(3)]
+    path = plot_pair(rows, "cartpole-to-psu", tmp_path / "pair.png")  # raised "at most five curves a panel"
+    assert path.stat().st_size > 10_000
