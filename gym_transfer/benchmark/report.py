@@ -14,7 +14,7 @@ from gym_transfer.benchmark.metrics import verdict_table
 from gym_transfer.benchmark.pairs import get_pair
 from gym_transfer.benchmark.plots import arm_label, plot_aggregate, plot_pair
 
-__all__ = ["write_report", "verdict_markdown"]
+__all__ = ["write_report", "verdict_markdown", "summary_markdown"]
 
 _METRIC_COLUMNS = (
     "pair", "regime", "learner", "arm", "baseline", "n_seeds", "n_compared", "compared_n", "jumpstart", "asymptotic",
@@ -51,9 +51,38 @@ def verdict_markdown(table: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def summary_markdown(table: Sequence[dict[str, Any]]) -> str:
+    """One line per pair × regime × learner: its best transfer arm (highest total-reward
+    gap against the strongest baseline) with its interval and verdict, and how the other
+    arms fell. The per-arm detail is :func:`verdict_markdown`'s table."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for m in table:
+        if m.get("n_seeds", 0) > 0 and not math.isnan(m["total_reward"]):
+            groups.setdefault((m["pair"], m["regime"], m["learner"]), []).append(m)
+    lines = [
+        "| pair | regime | learner | best transfer arm | vs. baseline | seeds × counts | total-reward gap [95 % CI] "
+        "| verdict | the other arms |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (pair, regime, learner), ms in sorted(groups.items(), key=lambda kv: (get_pair(kv[0][0]).name, kv[0][1:])):
+        best = max(ms, key=lambda m: m["total_reward"])
+        rest = [m for m in ms if m is not best]
+        counts: dict[str, int] = {}
+        for m in rest:
+            counts[m["verdict"]] = counts.get(m["verdict"], 0) + 1
+        others = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) if rest else "–"
+        gap = f"{_fmt(best['total_reward'])} [{_fmt(best['total_reward_low'])}, {_fmt(best['total_reward_high'])}]"
+        lines.append(
+            f"| {get_pair(pair).name} | {regime} | {learner} | {arm_label(best['arm'])} | {arm_label(best['baseline'])} "
+            f"| {best['n_seeds']} × {best['n_compared']} | {gap} | {best['verdict']} | {others} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def write_report(out_dir: str | os.PathLike[str], rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Write ``pair_<id>.png`` per pair, ``aggregate.png``, ``metrics.csv`` and
-    ``verdicts.md`` into ``out_dir``; return their paths and the aggregate numbers."""
+    """Write ``pair_<id>.png`` per pair, ``aggregate.png``, ``metrics.csv``,
+    ``verdicts.md`` and ``summary.md`` into ``out_dir``; return their paths and the
+    aggregate numbers."""
     out = Path(out_dir)
     ok = [r for r in rows if not r["error"]]
     files: dict[str, Any] = {"pairs": []}
@@ -72,5 +101,9 @@ def write_report(out_dir: str | os.PathLike[str], rows: Sequence[dict[str, Any]]
     with atomic_write(md, "w") as fh:
         fh.write(verdict_markdown(table))
     files["verdicts"] = md
+    summary = out / "summary.md"
+    with atomic_write(summary, "w") as fh:
+        fh.write(summary_markdown(table))
+    files["summary"] = summary
     files["table"] = table
     return files

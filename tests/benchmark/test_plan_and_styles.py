@@ -165,3 +165,24 @@ def test_more_than_five_arms_are_split_into_panels_of_at_most_five(tmp_path) -> 
              "score": 100.0 + s, "error": ""} for a in arms for n in (500, 1000) for s in range(3)]
     path = plot_pair(rows, "cartpole-to-psu", tmp_path / "pair.png")  # raised "at most five curves a panel"
     assert path.stat().st_size > 10_000
+
+
+def test_summary_gives_each_pair_regime_learner_its_best_arm_and_counts_the_rest() -> None:
+    from gym_transfer.benchmark.report import summary_markdown
+
+    def m(arm: str, total: float, lo: float, hi: float, verdict: str, regime: str = "episodic") -> dict:
+        return {"pair": "mc-to-mc3d", "regime": regime, "learner": "lspi", "arm": arm, "baseline": "random-episodes",
+                "n_seeds": 20, "n_compared": 10, "total_reward": total, "total_reward_low": lo,
+                "total_reward_high": hi, "verdict": verdict}
+
+    table = [m("nearest:paper", -3.0, -5.0, -1.0, "hurts"), m("guided:reference", 14.0, 6.0, 23.0, "helps"),
+             m("nearest:reference", 0.0, -1.0, 1.0, "no detectable difference"),
+             m("simulate:paper", -7.0, -9.0, -5.0, "hurts", regime="generative"),
+             {"pair": "mc-to-mc3d", "regime": "generative", "learner": "lspi", "arm": "nearest:paper", "n_seeds": 0}]
+    lines = summary_markdown(table).splitlines()
+    assert len(lines) == 2 + 2  # header, rule, one line per (pair, regime, learner); unmeasured arms left out
+    episodic = next(line for line in lines if "| episodic |" in line)
+    assert "χ-guided episodes (hand-coded χ)" in episodic and "| 14 [6, 23] | helps |" in episodic
+    assert episodic.endswith("| hurts 1, no detectable difference 1 |")
+    generative = next(line for line in lines if "| generative |" in line)
+    assert "| -7 [-9, -5] | hurts | – |" in generative
