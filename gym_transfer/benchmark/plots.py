@@ -54,6 +54,7 @@ ARM_STYLES: dict[str, tuple[str, str]] = {
     "online": ("#222222", "o"),
     "prefill:paper": ("#e377c2", "s"),
     "prefill:reference": ("#9467bd", "o"),
+    "prefill:dynamics": ("#8c6d31", "D"),
 }
 _SPARE = ["#7f7f7f", "#aec7e8", "#c49c94", "#f7b6d2"]
 
