@@ -240,22 +240,33 @@ def run(args: argparse.Namespace) -> None:
     k, n = (int(x) for x in args.shard.split("/"))
     units = [(p, s) for s in range(args.seeds) for p in args.pairs][k::n]
     # Fits of this learner revision only (an older learner's are stale); runs of exactly that χ.
-    for p, s in tqdm(units, desc=f"shard {k}/{n} (learner {learner})"):
-        pair = get_pair(p)
-        fits = [r for r in _read(FITS) if r["pair"] == p and int(r["seed"]) == s and r["learner_rev"] == learner]
-        if not fits:
-            _append(FITS, FIT_FIELDS, [fit_one(pair, s, head, learner)])
-            fits = [r for r in _read(FITS) if r["pair"] == p and int(r["seed"]) == s and r["learner_rev"] == learner]
-        fit = fits[0]
-        done = {(int(r["rep"]), r["mode"], r["arm"]) for path in sorted(OUT.glob("efficiency_runs_*.csv"))
-                for r in _read(path) if r["pair"] == p and int(r["seed"]) == s and r["mapping_digest"] == digest(fit)}
-        built = None
-        for rep in range(args.reps):
-            todo = {(m, a) for m in args.modes for a in ARMS if (rep, m, a) not in done}
+    fits: dict[tuple[str, int], dict[str, str]] = {}
+    for p, s in tqdm(units, desc=f"shard {k}/{n}: fits (learner {learner})"):
+        got = [r for r in _read(FITS) if r["pair"] == p and int(r["seed"]) == s and r["learner_rev"] == learner]
+        if not got:
+            _append(FITS, FIT_FIELDS, [fit_one(get_pair(p), s, head, learner)])
+            got = [r for r in _read(FITS) if r["pair"] == p and int(r["seed"]) == s and r["learner_rev"] == learner]
+        fits[(p, s)] = got[0]
+    # Replicate-major: every (pair, seed) gets replicate r before any gets r + 1, so a run stopped
+    # early leaves the seeds with equal numbers of replicates (within one).
+    digests = {u: digest(f) for u, f in fits.items()}
+    done = {(r["pair"], int(r["seed"]), int(r["rep"]), r["mode"], r["arm"])
+            for path in sorted(OUT.glob("efficiency_runs_*.csv")) for r in _read(path)
+            if digests.get((r["pair"], int(r["seed"]))) == r["mapping_digest"]}
+    built: dict[tuple[str, int], Any] = {}
+    bar = tqdm(total=args.reps * len(units), desc=f"shard {k}/{n}: replicates")
+    for rep in range(args.reps):
+        for p, s in units:
+            todo = {(m, a) for m in args.modes for a in ARMS if (p, s, rep, m, a) not in done}
             if todo:
-                built = built or arms(pair, fit)
+                pair = get_pair(p)
+                if (p, s) not in built:
+                    built[(p, s)] = arms(pair, fits[(p, s)])
                 _append(OUT / f"efficiency_runs_{k}.csv", RUN_FIELDS,
-                        run_unit(pair, fit, built, rep, todo, head, learner))
+                        run_unit(pair, fits[(p, s)], built[(p, s)], rep, todo, head, learner))
+            bar.update()
+            bar.set_postfix_str(f"replicate {rep}, {PAIR_LABELS[p]}, seed {s}")
+    bar.close()
 
 
 # ------------------------------------------------------------------ aggregate
