@@ -336,7 +336,7 @@ def aggregate(args: argparse.Namespace) -> None:
             seeds = sorted(set.intersection(*(set(v) for v in per.values()))) if all(per.values()) else []
             if not seeds:
                 continue
-            reps = {int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode}
+            sets = sets_per_seed(runs, pair, mode)
             M = {a: np.array([per[a][s] for s in seeds]) for a in ARMS}
             rng = np.random.default_rng(1)
             for a in ARMS:
@@ -347,7 +347,7 @@ def aggregate(args: argparse.Namespace) -> None:
                 for stat in ("mean", "iqm"):
                     pt, lo, hi = ratio_ci(M[arm], M["comparator"], stat)
                     table.append({"pair": pair, "mode": mode, "ratio": name, "statistic": stat, "value": pt,
-                                  "ci_low": lo, "ci_high": hi, "n_seeds": len(seeds), "reps_per_seed": len(reps),
+                                  "ci_low": lo, "ci_high": hi, "n_seeds": len(seeds), "reps_per_seed": sets,
                                   "numerator_mean_steps": float(M[arm].mean()),
                                   "comparator_mean_steps": float(M["comparator"].mean()), "label": label,
                                   "learner_rev": newest.get(pair, "")})
@@ -360,6 +360,46 @@ def aggregate(args: argparse.Namespace) -> None:
     _write_md(table, steps, fits, runs, learner, commits)
     _plot(table, steps)
     print((OUT / f"efficiency{TAG}.md").read_text())
+
+
+def sets_per_seed(runs: list[dict[str, str]], pair: str, mode: str) -> str:
+    """Held-out sets each seed has in every arm: "k", or "k–m" while a run is incomplete."""
+    have: dict[tuple[int, str], set[int]] = {}
+    for r in runs:
+        if r["pair"] == pair and r["mode"] == mode:
+            have.setdefault((int(r["seed"]), r["arm"]), set()).add(int(r["rep"]))
+    per_seed_min: dict[int, int] = {}
+    for (seed, _), reps in have.items():
+        per_seed_min[seed] = min(per_seed_min.get(seed, len(reps)), len(reps))
+    lo, hi = min(per_seed_min.values(), default=0), max(per_seed_min.values(), default=0)
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
+def narrowing(runs: list[dict[str, str]], mode: str = "simulate") -> list[dict[str, Any]]:
+    """The efficiency and the exact control on the first r held-out sets of every seed, for growing r.
+
+    What the design's interval does as sets are added (same seeds, same runs): the measured
+    answer to "how many sets does it take to resolve 0.9".
+    """
+    out = []
+    for pair in PAIRS:
+        reps_have = sorted({int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode})
+        if not reps_have:
+            continue
+        top = len(reps_have)
+        for r_max in sorted({x for x in (1, 2, 4, 8, 16, top) if x <= top}):  # the first r_max sets of each seed
+            sub = [r for r in runs if int(r["rep"]) < r_max]
+            per = {a: per_seed(sub, pair, mode, a) for a in ("learned", "comparator", "exact")}
+            seeds = sorted(set.intersection(*(set(v) for v in per.values())))
+            if len(seeds) < 3:
+                continue
+            M = {a: np.array([per[a][s] for s in seeds]) for a in per}
+            row: dict[str, Any] = {"pair": pair, "mode": mode, "sets_per_seed": sets_per_seed(sub, pair, mode),
+                                   "n_seeds": len(seeds)}
+            for name, arm in (("efficiency", "learned"), ("control_exact", "exact")):
+                row[name] = ratio_ci(M[arm], M["comparator"], "mean")
+            out.append(row)
+    return out
 
 
 def _fmt(pt: float, lo: float, hi: float) -> str:
@@ -434,6 +474,17 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
         lines.append(f"| {PAIR_LABELS[pair]} | {len(f)} | {r2.mean():.3f}, {r2.min():.3f} | "
                      f"{', '.join(f'{k} {v}' for k, v in syms.items())} | "
                      f"{np.median([float(x['fit_cpu_s']) for x in f]):.1f} |")
+    lines += ["", "## How the interval narrows with held-out sets (TrLSPI simulate)", "",
+              "The same seeds and runs, using only each seed's first r held-out sets: the ratio of means "
+              "[95 % paired BCa bootstrap over seeds] and the interval's width. Nearly all the spread is "
+              "LSPI's run-to-run noise within a seed (its outcomes are bimodal), so the width falls about as "
+              "1/√(seeds × sets).", "",
+              "| pair | seeds × sets | learned χ ÷ T∘χ* | width | exact control T′∘χ* ÷ T∘χ* | width |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    for row in narrowing(runs):
+        e, c = row["efficiency"], row["control_exact"]
+        lines.append(f"| {PAIR_LABELS[row['pair']]} | {row['n_seeds']} × {row['sets_per_seed']} | {_fmt(*e)} | "
+                     f"{e[2] - e[1]:.2f} | {_fmt(*c)} | {c[2] - c[1]:.2f} |")
     lines += ["", f"![transfer efficiency](efficiency{TAG}.png)", ""]
     (OUT / f"efficiency{TAG}.md").write_text("\n".join(lines) + "\n")
 
