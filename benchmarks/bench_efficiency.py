@@ -489,6 +489,12 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
     (OUT / f"efficiency{TAG}.md").write_text("\n".join(lines) + "\n")
 
 
+def _tick(idx: dict[Any, dict[str, Any]], pair: str, mode: str) -> str:
+    """A mode's tick label with its design (seeds × held-out sets per seed)."""
+    r = idx.get((pair, mode, "efficiency", "mean"))
+    return f"TrLSPI {mode}" + (f"\n{r['n_seeds']} seeds × {r['reps_per_seed']} sets" if r else "")
+
+
 def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
     import matplotlib
 
@@ -525,7 +531,7 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
         ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlim(-0.5, len(MODES) - 0.5)
         ax.set_xticks(x)
-        ax.set_xticklabels([f"TrLSPI {m}" for m in MODES])
+        ax.set_xticklabels([_tick(idx, pair, m) for m in MODES])
         ax.set_title(PAIR_LABELS[pair])
         ax.grid(axis="y", alpha=0.3)
         if j == 0:
@@ -540,7 +546,7 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
                    capsize=3, color=arm_colors[arm], label=ARM_LABELS[arm])
         n = next((v[3] for k, v in steps.items() if k[0] == pair), 0)
         ax.set_xticks(x)
-        ax.set_xticklabels([f"TrLSPI {m}" for m in MODES])
+        ax.set_xticklabels([_tick(idx, pair, m) for m in MODES])
         ax.set_title(f"{PAIR_LABELS[pair]}: control steps ({n} seeds)")
         ax.grid(axis="y", alpha=0.3)
         if j == 0:
