@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 from gym_transfer import env_protocol
 from gym_transfer._io import loading, read_npz, resolve_npz, write_npz
 from gym_transfer._validation import check_positive_int, check_random_state, param_error
+from gym_transfer._warnings import warn
 from gym_transfer.exceptions import InvalidParameterError
 
 __all__ = ["Transitions", "collect_transitions", "Policy"]
@@ -367,12 +368,11 @@ def warn_other_env(t: Transitions, env_id: str | None, param: str, owner: str, w
     a variant of the task, a prefill from a sibling env).
     """
     if t.env_id is not None and env_id is not None and t.env_id != env_id:
-        import warnings
-
-        warnings.warn(
+        # at the user's line: a fixed stacklevel named the package's own caller
+        # (sb3.py, inter_task.py), since the call depth differs per caller
+        warn(
             f"{owner}: {param} come from {t.env_id!r}, {whose} from {env_id!r}; "
             "fine if intended (same action values and widths), a mistake otherwise.",
-            UserWarning, stacklevel=3,
         )
 
 

@@ -354,3 +354,83 @@ def test_validation_messages_are_exact(over: dict, error: type[Exception], msg: 
 
     with pytest.raises(error, match="^" + re.escape(msg) + "$"):
         Transitions(**_kwargs(**over))
+
+
+# ------------------------------------------------------------------ helpers the other stages call
+# (mutmut found them reached by no test of this file; sb3 and InterTaskMapping call them)
+def test_concatenate_errors_are_exact() -> None:
+    import re
+
+    a = make(3, seed=1)
+    cases = [
+        ([], ValueError, "The 'parts' parameter of Transitions.concatenate must be a non-empty sequence. Got [] instead."),
+        ([a, np.zeros(3)], TypeError,
+         "The 'parts[1]' parameter of Transitions.concatenate must be a Transitions. Got 'ndarray' instead."),
+        ([a, make(3, d=3)], ValueError,
+         "The 'parts[1]' parameter of Transitions.concatenate must be from the same env as parts[0] (obs_dim=2, "
+         "action_values=[-1.0, 0.0, 1.0]). Got 'obs_dim=3, action_values=[-1.0, 0.0, 1.0]' instead."),
+    ]
+    for parts, error, msg in cases:
+        with pytest.raises(error, match="^" + re.escape(msg) + "$"):
+            Transitions.concatenate(parts)
+
+
+def test_concatenate_keeps_the_env_id_only_when_all_parts_agree() -> None:
+    a, b = make(2, seed=1), make(3, seed=2)
+    x = Transitions(**{k: getattr(a, k) for k in ("obs", "actions", "rewards", "next_obs", "terminated",
+                                                  "truncated", "action_values")}, env_id="X-v0")
+    y = Transitions(**{k: getattr(b, k) for k in ("obs", "actions", "rewards", "next_obs", "terminated",
+                                                  "truncated", "action_values")}, env_id="X-v0")
+    assert (x + y).env_id == "X-v0" and x[1:].env_id == "X-v0"
+    assert (x + b).env_id is None and (a + b).env_id is None
+
+
+def test_check_action_values_refuses_another_table_exactly() -> None:
+    import re
+
+    from gym_transfer.transitions import check_action_values
+
+    t = make(4, n_actions=2)  # action values [-1, 1]
+    check_action_values(t, [-1.0, 1.0], "transitions", "Owner", "the model's env")  # equal: accepted
+    check_action_values(t, np.array([[-1], [1]]), "transitions", "Owner", "the model's env")  # any shape, as floats
+    # same count, other values (CartPole's [0, 1] against PoleSwingUp's [-1, 1]): another task
+    msg = ("The 'transitions' parameter of Owner must be from a task with the action values of the model's env "
+           "([0.0, 1.0]). Got 'action_values=[-1.0, 1.0]' instead.")
+    with pytest.raises(ValueError, match="^" + re.escape(msg) + "$"):
+        check_action_values(t, [0, 1], "transitions", "Owner", "the model's env")
+    with pytest.raises(ValueError, match=re.escape("action values of the fit's source ([-1.0, 0.0, 1.0])")):
+        check_action_values(t, [-1, 0, 1], "source", "Owner", "the fit's source")
+
+
+def test_warn_other_env_warns_only_for_two_known_different_ids_at_the_callers_line() -> None:
+    import warnings
+
+    from gym_transfer.transitions import warn_other_env
+
+    a = make(3)
+    t = Transitions(a.obs, a.actions, a.rewards, a.next_obs, a.terminated, a.truncated, a.action_values,
+                    env_id="A-v0")
+    with pytest.warns(UserWarning) as rec:
+        warn_other_env(t, "B-v0", "the transitions", "Owner", "the model's env")
+    assert [str(w.message) for w in rec] == [
+        "Owner: the transitions come from 'A-v0', the model's env from 'B-v0'; "
+        "fine if intended (same action values and widths), a mistake otherwise."
+    ]
+    assert rec[0].category is UserWarning and rec[0].filename == __file__  # the caller's line, not the package's
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warn_other_env(t, "A-v0", "p", "Owner", "w")  # the same id
+        warn_other_env(t, None, "p", "Owner", "w")  # the other unknown
+        warn_other_env(a, "B-v0", "p", "Owner", "w")  # this one unknown (env_id None)
+
+
+def test_repr_counts_and_copies_rebuild_through_the_constructor() -> None:
+    import copy
+
+    a = make(3)
+    t = Transitions(a.obs, [0, 1, 1], a.rewards, a.next_obs, [True, False, False], [False, True, True],
+                    [-1.0, 1.0], env_id="X-v0")
+    assert repr(t) == "Transitions(n=3, obs_dim=2, n_actions=2, terminated=1, truncated=2)"
+    for c in (copy.copy(t), copy.deepcopy(t)):  # __reduce__, as pickle (joblib) uses it
+        assert type(c) is Transitions and c is not t and c == t and c.env_id == "X-v0"
+        assert not c.obs.flags.writeable and not c.truncated.flags.writeable  # validated and read-only again
