@@ -132,3 +132,15 @@ def test_sparse_gp_convergence_warning_points_at_the_callers_line():
     with pytest.warns(ConvergenceWarning, match=r"SparseGP stopped after max_iter=1 L-BFGS iterations") as rec:
         SparseGP(n_pseudo_inputs=5, max_iter=1, random_state=0).fit(X, np.sin(6 * X[:, 0]))
     assert [w.filename for w in rec] == [__file__]  # not contextlib's, nor the package's
+
+
+def test_transitions_from_another_env_warn_at_the_callers_line():
+    # warn_other_env used a fixed stacklevel=3, which named sb3.py (the package's own
+    # caller two frames up), not this line
+    env = gym.make("PoleSwingUp-v0")
+    t = collect_transitions(env, 50, seed=0)
+    other = type(t)(t.obs, t.actions, t.rewards, t.next_obs, t.terminated, t.truncated, t.action_values,
+                    env_id="Other-v0")
+    with pytest.warns(UserWarning, match=r"the transitions come from 'Other-v0', the model's env from 'PoleSwingUp-v0'") as rec:
+        prefill_replay_buffer(_dqn(env, 0), other)
+    assert [w.filename for w in rec] == [__file__]
