@@ -13,3 +13,13 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import torch  # noqa: E402
 
 torch.set_num_threads(1)
+
+if "MUTANT_UNDER_TEST" in os.environ:  # under mutmut (tests/mutation/run_mutmut.py; "" for its clean run)
+    # mutmut calls every mutated function through its trampoline, a frame outside the
+    # package, where gym_transfer._warnings.warn would stop: skip it too, so the tests
+    # that check a warning names the caller's line see the same line as without mutmut.
+    import mutmut.mutation.trampoline as _trampoline
+
+    import gym_transfer._warnings as _gw
+
+    _gw._SKIP = (*_gw._SKIP, os.path.abspath(_trampoline.__file__))

@@ -169,6 +169,69 @@ def _counts(statuses: dict[str, str]) -> dict[str, int]:
     return counts
 
 
+class _TreeCPU:
+    """CPU seconds of a process and all its descendants, sampled from /proc (Linux).
+
+    ``os.times().children_*`` misses mutmut's workers: they are forked by a forkserver
+    that is never waited for, so their time never reaches this process. Each pid's own
+    user + system time is sampled every ``period`` seconds and its largest value kept;
+    the last ``period`` of each process's life is lost, so the total is a lower bound.
+    """
+
+    def __init__(self, period: float = 0.5) -> None:
+        import threading
+
+        self.period = period
+        self.root = os.getpid()
+        self.seen: dict[tuple[int, int], float] = {}  # (pid, start time) -> CPU s
+        self._stop = threading.Event()
+        self._tick = os.sysconf("SC_CLK_TCK")
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _sample(self) -> None:
+        stats: dict[int, tuple[int, int, float]] = {}  # pid -> (ppid, start, cpu)
+        for entry in os.scandir("/proc"):
+            if not entry.name.isdigit():
+                continue
+            try:
+                with open(f"/proc/{entry.name}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            # after "(comm)": state ppid ... utime(12) stime(13) ... starttime(20), 0-based from state
+            stats[int(entry.name)] = (int(fields[1]), int(fields[19]), (int(fields[11]) + int(fields[12])) / self._tick)
+        tree = {self.root}
+        grew = True
+        while grew:
+            grew = False
+            for pid, (ppid, _, _) in stats.items():
+                if ppid in tree and pid not in tree:
+                    tree.add(pid)
+                    grew = True
+        for pid in tree - {self.root}:
+            _, start, cpu = stats[pid]
+            key = (pid, start)
+            self.seen[key] = max(self.seen.get(key, 0.0), cpu)
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.period):
+            self._sample()
+
+    def __enter__(self) -> _TreeCPU:
+        if os.path.isdir("/proc"):
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    @property
+    def seconds(self) -> float:
+        return sum(self.seen.values())
+
+
 def _run_until(cmd: list[str], cwd: Path, env: dict[str, str], deadline: float | None) -> int:
     """Run ``cmd``; at ``deadline`` (time.monotonic) interrupt it as Ctrl-C would (mutmut
     then stops its workers and keeps the results it has)."""
@@ -191,6 +254,7 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
            "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     t0 = time.perf_counter()
     cpu0 = os.times()
+    tree_cpu = _TreeCPU().__enter__()
     prefixes = [_mutant_prefix(module, f) for f in functions or []]
 
     start = time.monotonic()
@@ -211,7 +275,10 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
     exit2 = mutmut("--mutmut-cli-widened", survivors, deadline) if survivors else 0
     wall = time.perf_counter() - t0
     cpu1 = os.times()
-    cpu = (cpu1.children_user - cpu0.children_user) + (cpu1.children_system - cpu0.children_system)
+    tree_cpu.__exit__()
+    # the larger of the two: waited children's exact time, or the sampled tree's lower bound
+    cpu = max((cpu1.children_user - cpu0.children_user) + (cpu1.children_system - cpu0.children_system),
+              tree_cpu.seconds)
     statuses = _statuses(work)
     if prefixes:
         statuses = {k: v for k, v in statuses.items() if any(k.startswith(p) for p in prefixes)}
