@@ -346,3 +346,69 @@ def test_save_load_keeps_the_policy_and_the_transfer_settings(setup, tmp_path):
         TrLSPI.load(plain)
     with pytest.raises(NotFittedError):
         TrLSPI(env, mapping, source_samples=source, **SMALL).save(tmp_path / "unfitted")
+
+
+class _HalfFitted(_WrongTask):
+    """The fitted mapping with one of its two fitted attributes reading None (a custom
+    Mapping set up half-way)."""
+
+    def __getattr__(self, name):
+        return None if name == self._how else getattr(self._inner, name)
+
+
+@pytest.mark.parametrize("missing", ["n_outputs_", "target_action_values_"])
+def test_a_mapping_missing_either_fitted_attribute_is_not_fitted(setup, missing):
+    # (mutmut: `n_out is None or target_av is None` -> `and` survived; the half-fitted
+    # mapping then met int(None) or a width check reading "action values None")
+    env, mapping, source = setup
+    with pytest.raises(NotFittedError, match=r"^The mapping given to TrLSPI is not fitted yet\. Call mapping\.fit"):
+        TrLSPI(env, _HalfFitted(mapping, missing), source_samples=source, **SMALL).learn()
+
+
+class _NoTarget(_WrongTask):
+    """The fitted mapping without target_ (like source_, not part of the Mapping protocol)."""
+
+    def __getattr__(self, name):
+        if name == "target_":
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+    def transfer(self, *args, **kwargs):
+        return self._inner.transfer(*args, **kwargs)
+
+
+def test_optional_attributes_may_be_missing(setup):
+    # (mutmut: getattr(m, "target_") without its default, and `spec.id` read when the env
+    # has no spec, survived) a mapping without target_, and an env made without gym.make
+    # (spec None), skip the other-task check: no error, no warning
+    from gym_transfer.envs.pole_swing_up import PoleSwingUpEnv
+
+    env, mapping, source = setup
+    bare = PoleSwingUpEnv()
+    assert bare.spec is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        warnings.filterwarnings("ignore", message="LSPI did not converge")  # max_iter=15 is a cap here
+        for e, m in ((env, _NoTarget(mapping, "")), (bare, mapping), (bare, _NoTarget(mapping, ""))):
+            agent = TrLSPI(e, m, source_samples=source, n_transfer=60, random_state=0, **SMALL).learn()
+            assert len(agent.transferred_) == 60
+
+
+@pytest.mark.parametrize("which", ["width", "action values"])
+def test_source_samples_from_another_task_are_refused_by_either_difference(setup, which):
+    # (mutmut: the source check's `or` -> `and` survived: the test refused a source that
+    # differed in both at once)
+    env, mapping, source = setup
+    if which == "width":  # same action values [-1, 0, 1], 3-D states
+        wrong = Transitions(np.c_[source.obs, source.obs[:, :1]], source.actions, source.rewards,
+                            np.c_[source.next_obs, source.next_obs[:, :1]], source.terminated, source.truncated,
+                            source.action_values)
+        got = "triplet width 7, action values [-1.0, 0.0, 1.0]"
+    else:  # same width 5, other action values
+        wrong = Transitions(source.obs, source.actions, source.rewards, source.next_obs, source.terminated,
+                            source.truncated, [-2.0, 0.0, 2.0])
+        got = "triplet width 5, action values [-2.0, 0.0, 2.0]"
+    with pytest.raises(ValueError, match="^" + re.escape(
+            "The 'source_samples' parameter of TrLSPI must be from the mapping's source task (triplet width 5, "
+            f"action values [-1.0, 0.0, 1.0]). Got '{got}' instead.") + "$"):
+        TrLSPI(env, mapping, source_samples=wrong, **SMALL)

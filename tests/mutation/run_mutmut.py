@@ -41,9 +41,10 @@ MODULES: dict[str, list[str]] = {
     "mapping/inter_task": ["tests/mapping/test_inter_task.py", "tests/mapping/test_inter_task_wiring.py",
                            "tests/mapping/test_variants.py"],
     "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py"],
-    # (with all of test_sb3.py selected, mutmut's instrumented stats run failed (exit 1,
-    # not investigated); its buffer tests are what exercises TransferReplayBuffer)
-    "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "-k", "transfer or late_batch"],
+    # (the example, benchmark and docstring tests left out: 12 s of the file's 15, and
+    # they test other modules; session 1's "-k transfer" also left out every prefill test)
+    "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "tests/test_sb3_prefill_room.py",
+            "-k", "not example_runs and not benchmark_smoke and not docstring_examples"],
     "mapping/similarity": ["tests/mapping/test_similarity.py", "tests/mapping/test_variants.py"],
     "mapping/sparse_coding": ["tests/mapping/test_sparse_coding.py", "tests/mapping/test_inter_task_wiring.py"],
     "mapping/spgp": ["tests/mapping/test_spgp.py", "tests/mapping/test_inter_task_wiring.py"],
