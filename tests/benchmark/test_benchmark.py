@@ -232,3 +232,30 @@ def test_dynamics_learned_mapping_arms_charges_and_artefact(tmp_path: Any, cheap
     x = np.random.default_rng(0).uniform(-1, 1, size=(7, 2))
     np.testing.assert_allclose(loaded.map_states(x), refit.map_states(x), rtol=0, atol=1e-12)
     assert len(loaded.target_) == 80 and np.array_equal(loaded.action_map_, refit.action_map_)
+
+
+def test_a_saved_chi_is_refitted_when_the_mapping_code_changes(tmp_path: Any, cheap_source_policy: Any,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    # A saved χ is keyed by the settings that fit it and by the mapping code's checksum:
+    # with the same code it is loaded (not refitted), after a change it is fitted again
+    # (stale fits were silently reused after a learner change).
+    import json
+
+    from gym_transfer.benchmark import runs
+    from gym_transfer.benchmark.runs import build_mapping, mapping_path
+
+    cfg = BenchmarkConfig(**{**TINY, "mappings": ("dynamics",), "seeds": (0,), "grid": (60,)})
+    build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
+    meta = mapping_path(tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0).with_suffix(".json")
+    first = json.loads(meta.read_text())
+    assert first["code"] == runs.mapping_code_revision() and len(first["code"]) == 8
+    fits: list[int] = []
+    import gym_transfer.mapping as mapping_pkg  # build_mapping imports fit_mapping from here when it fits
+
+    original = mapping_pkg.fit_mapping
+    monkeypatch.setattr(mapping_pkg, "fit_mapping", lambda *a, **k: (fits.append(1), original(*a, **k))[1])
+    build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
+    assert fits == []  # same code: loaded
+    monkeypatch.setattr(runs, "mapping_code_revision", lambda: "0badc0de")
+    build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
+    assert fits == [1] and json.loads(meta.read_text())["code"] == "0badc0de"
