@@ -32,6 +32,7 @@ from gym_transfer.benchmark.config import LEARNED_MAPPINGS, LEARNERS, BenchmarkC
 from gym_transfer.benchmark.pairs import BenchmarkPair, get_pair, reference_mapping
 from gym_transfer.experiments.runs import run_error
 from gym_transfer.experiments.seeding import derive_seed
+from gym_transfer.mapping.fit import code_revision
 from gym_transfer.transitions import Transitions, collect_transitions
 
 __all__ = ["COLUMN_DOCS", "KEY", "execute_run", "build_mapping", "source_policy", "mapping_path"]
@@ -168,19 +169,6 @@ def _load_chi(path: str, mtime_ns: int, mapping: str) -> Any:
     return (InterTaskMapping if mapping == "paper" else HandCodedMapping).load(path)
 
 
-@functools.lru_cache(maxsize=1)
-def mapping_code_revision() -> str:
-    """A checksum (CRC-32, hex) of the source of :mod:`gym_transfer.mapping`: a saved χ
-    is reused only while the code that fitted it is unchanged (as ``joblib.Memory``
-    invalidates a cache when its function's code changes). Coarse on purpose: any change
-    to the mapping package, even a docstring, refits."""
-    root = Path(__file__).resolve().parent.parent / "mapping"
-    crc = 0
-    for f in sorted(root.glob("*.py")):
-        crc = zlib.crc32(f.name.encode("utf-8") + f.read_bytes(), crc)
-    return f"{crc:08x}"
-
-
 def mapping_path(out_dir: str | os.PathLike[str], pair_id: str, regime: str, mapping: str, seed: int) -> Path:
     return Path(out_dir) / "artefacts" / pair_id / regime / f"{mapping}_seed{seed:04d}.npz"
 
@@ -212,7 +200,7 @@ def build_mapping(
         # χ depends on these settings only (a learner's options leave it unchanged), and on
         # the code that fitted it
         if (isinstance(key, dict) and all(key.get(k) == config.result_key()[k] for k in _CHI_KEY)
-                and meta.get("code") == mapping_code_revision()):
+                and meta.get("code") == code_revision()):
             # loaded once per process and seed (transfer does not change a fitted χ)
             chi = _load_chi(str(path), path.stat().st_mtime_ns, mapping)
             if mapping != "paper":  # a HandCodedMapping saves its map, not its pools
@@ -232,7 +220,7 @@ def build_mapping(
     path.parent.mkdir(parents=True, exist_ok=True)
     chi.save(path)
     with atomic_write(meta_path, "w") as fh:
-        fh.write(json.dumps({"key": config.result_key(), "fit_time_s": fit_time, "code": mapping_code_revision()}))
+        fh.write(json.dumps({"key": config.result_key(), "fit_time_s": fit_time, "code": code_revision()}))
     return chi, fit_time
 
 

@@ -9,8 +9,9 @@ fit once per seed on *the same* random samples and with the same fit seed as the
 learner differs. Each fit is cached next to the seed's χ,
 ``<artefacts>/seed_k/mapping_<learner>_<tag>.npz`` plus a JSON with its fit time (a file
 lock keeps parallel workers from fitting it twice); the row's ``chi_fit_time_s`` is that
-learner's fit time. A cached fit is reused as long as the file exists: delete the seed's
-``mapping_<learner>_*`` files to refit after changing the learner's code.
+learner's fit time. A cached fit is reused only while the mapping code that fitted it is
+unchanged (:func:`~gym_transfer.mapping.fit.code_revision`, recorded in the JSON); after a
+change to ``gym_transfer/mapping`` it is fitted again.
 
 The paper's method stays the default: these methods run only when named (or with
 ``--methods all``).
@@ -67,7 +68,7 @@ def learned_mapping(art: Any, learner: str, options: MappingABC[str, Any] | None
         Wall seconds of the fit (recorded when it was fit).
     """
     from gym_transfer.mapping import fit_mapping
-    from gym_transfer.mapping.fit import mapping_class
+    from gym_transfer.mapping.fit import code_revision, mapping_class
 
     if learner not in LEARNERS:
         raise param_error("learner", "learned_mapping", f"one of {LEARNERS}", learner)
@@ -77,7 +78,7 @@ def learned_mapping(art: Any, learner: str, options: MappingABC[str, Any] | None
     if key in _MEMO:
         return _MEMO[key]
     with FileLock(npz.with_suffix(".lock")):
-        if npz.exists() and meta_path.exists():
+        if npz.exists() and meta_path.exists() and json.loads(meta_path.read_text()).get("code") == code_revision():
             cls: Any = mapping_class(learner)
             chi = cls.load(npz)
             fit_time = float(json.loads(meta_path.read_text())["fit_time_s"])
@@ -92,7 +93,7 @@ def learned_mapping(art: Any, learner: str, options: MappingABC[str, Any] | None
             fit_time = time.perf_counter() - t0
             chi.save(npz)
             with atomic_write(meta_path, "w") as fh:
-                json.dump({"learner": learner, "options": opts, "fit_time_s": fit_time,
+                json.dump({"learner": learner, "options": opts, "fit_time_s": fit_time, "code": code_revision(),
                            "random_state": int(art.meta["seeds"]["chi_fit"])}, fh, indent=2, sort_keys=True)
     _MEMO[key] = (chi, fit_time)
     return chi, fit_time

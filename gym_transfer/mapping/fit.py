@@ -11,7 +11,10 @@ the others go beyond the paper and are measured in ``docs/correspondence.md``
 
 from __future__ import annotations
 
+import functools
 import inspect
+import zlib
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,7 +23,7 @@ from gym_transfer._validation import param_error
 from gym_transfer.mapping.base import Mapping
 from gym_transfer.transitions import Transitions
 
-__all__ = ["MAPPING_METHODS", "fit_mapping", "mapping_class"]
+__all__ = ["MAPPING_METHODS", "code_revision", "fit_mapping", "mapping_class"]
 
 #: The learners of :func:`fit_mapping`, the paper's first.
 MAPPING_METHODS: tuple[str, ...] = ("paper", "gromov-wasserstein", "dynamics")
@@ -115,3 +118,23 @@ def fit_mapping(
     options.setdefault("verbose", 0)
     est = cls(random_state=random_state, **options)
     return est.fit(source, target)  # type: ignore[no-any-return]
+
+
+@functools.lru_cache(maxsize=1)
+def code_revision() -> str:
+    """A checksum of the source of :mod:`gym_transfer.mapping`, for caches of fitted mappings.
+
+    A saved χ is reused only while the code that fitted it is unchanged, as
+    ``joblib.Memory`` invalidates a cache when its function's code changes. Coarse on
+    purpose: any change to the mapping package, even a docstring, refits.
+
+    Returns
+    -------
+    str
+        CRC-32 of the package's ``*.py`` files (names and bytes, sorted by name), 8 hex digits.
+    """
+    root = Path(__file__).resolve().parent
+    crc = 0
+    for f in sorted(root.glob("*.py")):
+        crc = zlib.crc32(f.name.encode("utf-8") + f.read_bytes(), crc)
+    return f"{crc:08x}"

@@ -248,7 +248,7 @@ def test_a_saved_chi_is_refitted_when_the_mapping_code_changes(tmp_path: Any, ch
     build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
     meta = mapping_path(tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0).with_suffix(".json")
     first = json.loads(meta.read_text())
-    assert first["code"] == runs.mapping_code_revision() and len(first["code"]) == 8
+    assert first["code"] == runs.code_revision() and len(first["code"]) == 8
     fits: list[int] = []
     import gym_transfer.mapping as mapping_pkg  # build_mapping imports fit_mapping from here when it fits
 
@@ -256,6 +256,6 @@ def test_a_saved_chi_is_refitted_when_the_mapping_code_changes(tmp_path: Any, ch
     monkeypatch.setattr(mapping_pkg, "fit_mapping", lambda *a, **k: (fits.append(1), original(*a, **k))[1])
     build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
     assert fits == []  # same code: loaded
-    monkeypatch.setattr(runs, "mapping_code_revision", lambda: "0badc0de")
+    monkeypatch.setattr(runs, "code_revision", lambda: "0badc0de")
     build_mapping(cfg, tmp_path, "ip-to-cartpole", "episodic", "dynamics", 0)
     assert fits == [1] and json.loads(meta.read_text())["code"] == "0badc0de"

@@ -67,6 +67,18 @@ def test_learned_mapping_fits_on_the_seeds_samples_once_and_caches(samples, tmp_
         warnings.simplefilter("ignore")
         learned_mapping(Art, learner, {**FAST[learner], "verbose": 0})
     assert len(list(tmp_path.glob(f"mapping_{learner}_*.npz"))) == 2
+    # after a change to the mapping code the cached fit is stale: fitted again, not loaded
+    import gym_transfer.mapping.fit as fit_mod
+
+    assert meta["code"] == fit_mod.code_revision()
+    monkeypatch.setattr(learned_mod, "_MEMO", {})
+    monkeypatch.setattr(fit_mod, "code_revision", lambda: "0badc0de")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        learned_mapping(Art, learner, FAST[learner])
+    meta_path = next(p for p in tmp_path.glob(f"mapping_{learner}_*.json")
+                     if json.loads(p.read_text())["options"] == FAST[learner])
+    assert json.loads(meta_path.read_text())["code"] == "0badc0de"
 
 
 def test_builtin_learned_methods():
