@@ -22,6 +22,7 @@ reruns the survivors of a first pass with each function's tests widened to every
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -236,16 +237,20 @@ class _TreeCPU:
 def _run_until(cmd: list[str], cwd: Path, env: dict[str, str], deadline: float | None) -> int:
     """Run ``cmd``; at ``deadline`` (time.monotonic) interrupt it as Ctrl-C would (mutmut
     then stops its workers and keeps the results it has)."""
-    proc = subprocess.Popen(cmd, cwd=cwd, env=env)
+    # its own process group: mutmut's forked workers outlived a kill of mutmut alone
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, start_new_session=True)
     try:
         return proc.wait(timeout=None if deadline is None else max(1.0, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)
         try:
             return proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             return proc.wait()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # what is left of the group (forked workers)
 
 
 def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | None = None,
