@@ -412,3 +412,29 @@ def test_source_samples_from_another_task_are_refused_by_either_difference(setup
             "The 'source_samples' parameter of TrLSPI must be from the mapping's source task (triplet width 5, "
             f"action values [-1.0, 0.0, 1.0]). Got '{got}' instead.") + "$"):
         TrLSPI(env, mapping, source_samples=wrong, **SMALL)
+
+
+def test_too_few_source_samples_with_actions_all_count_every_action(setup):
+    # (mutmut: the warning's count without the n_actions factor of actions="all" survived)
+    env, mapping, source = setup
+    with pytest.warns(UserWarning, match="TrLSPI:") as rec:
+        agent = TrLSPI(env, mapping, source_samples=source[:50], n_transfer=200, mode="simulate", actions="all",
+                       random_state=0, **SMALL).learn()
+    assert [str(w.message) for w in rec if "TrLSPI:" in str(w.message)] == [
+        "TrLSPI: n_transfer=200 needs 100 source samples but only 50 were given, so LSPI learns from 100 "
+        "samples, not 200. Pass more source samples or set n_transfer <= 100."]
+    assert len(agent.transferred_) == 100  # what the warning says is what happened
+
+
+@pytest.mark.parametrize("option", [{"k_nearest": 3}, {"posterior": "sample"}])
+def test_a_transfer_that_draws_is_seeded_by_random_state(setup, option):
+    # (mutmut: the transfer's random_state dropped or None survived: with the default
+    # options the nearest-neighbour transfer draws nothing, so every run looked seeded)
+    env, mapping, source = setup
+    kw = {"source_samples": source, "n_transfer": 150, **option, **SMALL}
+    a, b = (TrLSPI(env, mapping, random_state=5, **kw).learn() for _ in range(2))
+    assert a.source_used_ == b.source_used_ and a.transferred_ == b.transferred_
+    # with the same source samples, another seed gives another transfer: it does draw
+    d = TrLSPI(env, mapping, random_state=6, **{**kw, "n_transfer": len(source)}).learn()
+    e = TrLSPI(env, mapping, random_state=5, **{**kw, "n_transfer": len(source)}).learn()
+    assert d.source_used_ == e.source_used_ and d.transferred_ != e.transferred_
