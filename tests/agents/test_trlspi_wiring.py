@@ -438,3 +438,29 @@ def test_a_transfer_that_draws_is_seeded_by_random_state(setup, option):
     d = TrLSPI(env, mapping, random_state=6, **{**kw, "n_transfer": len(source)}).learn()
     e = TrLSPI(env, mapping, random_state=5, **{**kw, "n_transfer": len(source)}).learn()
     assert d.source_used_ == e.source_used_ and d.transferred_ != e.transferred_
+
+
+class _Spy(_WrongTask):
+    """The fitted mapping, recording the random_state of each transfer."""
+
+    def transfer(self, source, *args, **kwargs):
+        self.seeds.append(kwargs["random_state"])
+        return self._inner.target_[: len(source)]
+
+
+def test_one_mixed_sample_and_the_mixed_part_seeded(setup):
+    # (mutmut: `n_mix > 0` -> `> 1`, the mixed part's seed None or dropped, and the seed
+    # bounds 2**31 - 1 -> 2 * 31 - 1 survived)
+    env, mapping, source = setup
+    one = TrLSPI(env, mapping, source_samples=source, n_transfer=100, mix_fraction=0.01, random_state=0,
+                 **SMALL).learn()
+    assert one.n_mixed_ == 1 and len(one.transferred_) == 100  # round(0.01 * 100) = 1 mixed sample
+    spy = _Spy(mapping, "")
+    spy.seeds = []
+    runs = [TrLSPI(env, spy, source_samples=source, n_transfer=20, mix_fraction=0.5, random_state=s, basis=BASIS,
+                   max_iter=2).learn() for s in [7, 7, *range(40)]]
+    assert runs[0].transferred_ == runs[1].transferred_  # same seed, same mixed samples
+    # each seed gives the transfer and the mixed part their own seeds: 40 distinct of 40
+    # (a range of 61 seeds would repeat one with probability 1 - 1e-7)
+    assert len(set(spy.seeds[2:])) == 40 and all(isinstance(s, int) for s in spy.seeds)
+    assert len({r.transferred_.obs[10].tobytes() for r in runs[2:]}) == 40
