@@ -91,8 +91,9 @@ def test_tol_stops_early_and_warns_at_the_cap() -> None:
     t = _chain_samples(2000, seed=2)
     agent = FQI(ChainEnv(), gamma=GAMMA, n_estimators=3, max_iter=200, tol=1e-8, random_state=0).fit(t)
     assert agent.converged_ and 5 < agent.n_iter_ < 200
-    with pytest.warns(ConvergenceWarning, match="did not converge in max_iter=2"):
+    with pytest.warns(ConvergenceWarning, match="did not converge in max_iter=2") as rec:
         FQI(ChainEnv(), gamma=GAMMA, n_estimators=3, max_iter=2, tol=1e-8, random_state=0).fit(t)
+    assert [w.filename for w in rec if issubclass(w.category, ConvergenceWarning)] == [__file__]  # the user's line
 
 
 def test_seeded_and_independent_of_n_jobs() -> None:

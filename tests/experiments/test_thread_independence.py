@@ -85,6 +85,7 @@ def test_sweep_rows_and_artefacts_do_not_depend_on_n_jobs(tmp_path):
 
 def test_threads_per_run_is_deprecated(tmp_path):
     cfg = SweepConfig(methods=("random-uniform",), grid=(200,), seeds=(0,), n_eval_episodes=2, max_control_steps=50)
-    with pytest.warns(FutureWarning, match="'threads_per_run' parameter of run_sweep has no effect"):
+    with pytest.warns(FutureWarning, match="'threads_per_run' parameter of run_sweep has no effect") as rec:
         res = run_sweep(cfg, tmp_path, threads_per_run=2, verbose=0)
     assert res.n_failed == 0
+    assert [w.filename for w in rec if issubclass(w.category, FutureWarning)] == [__file__]  # the user's line
