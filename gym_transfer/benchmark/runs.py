@@ -163,10 +163,11 @@ def _chi_target(config: BenchmarkConfig, pair: BenchmarkPair, regime: str, seed:
 
 @functools.lru_cache(maxsize=16)
 def _load_chi(path: str, mtime_ns: int, mapping: str) -> Any:
-    from gym_transfer.mapping import HandCodedMapping, InterTaskMapping
+    from gym_transfer.mapping.fit import mapping_class
 
-    # a saved DynamicsConsistentMapping is its affine map: it loads as a HandCodedMapping
-    return (InterTaskMapping if mapping == "paper" else HandCodedMapping).load(path)
+    # the learner's own loader (a DynamicsConsistentMapping loads as its affine HandCodedMapping)
+    cls: Any = mapping_class(LEARNED_MAPPINGS[mapping])
+    return cls.load(path)
 
 
 def mapping_path(out_dir: str | os.PathLike[str], pair_id: str, regime: str, mapping: str, seed: int) -> Path:
