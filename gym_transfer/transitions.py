@@ -148,6 +148,9 @@ class Transitions:
             if not np.all(np.isfinite(a)):
                 bad = int(a.size - np.count_nonzero(np.isfinite(a)))
                 raise param_error(name, owner, "finite (no NaN or inf)", f"{bad} non-finite values")
+        if np.unique(av).size != av.size:
+            # decoding (nearest action value) and action maps need one value per action
+            raise param_error("action_values", owner, "distinct values, one per action", f"{av.tolist()}")
         acts = arrays["actions"]
         if acts.size and (acts.min() < 0 or acts.max() >= av.size):
             raise param_error(

@@ -110,6 +110,9 @@ def _kwargs(**over):  # noqa: ANN003, ANN202
         ({"actions": [0.5, 1.0]}, TypeError, r"The 'actions' parameter of Transitions must be integer action indices"),
         ({"terminated": [0, 2]}, ValueError, r"The 'terminated' parameter of Transitions must be booleans"),
         ({"action_values": []}, ValueError, r"The 'action_values' parameter of Transitions must be a non-empty 1-D array"),
+        # a repeated value makes decoding by nearest action value ambiguous (one is never decoded)
+        ({"action_values": [1.0, 1.0]}, ValueError,
+         r"The 'action_values' parameter of Transitions must be distinct values, one per action. Got '\[1.0, 1.0\]'"),
         ({"obs": "abc"}, TypeError, r"The 'obs' parameter of Transitions must be array-like"),
     ],
 )
@@ -147,7 +150,7 @@ def test_save_load_round_trips_exactly_property(tmp_path_factory, n: int, d: int
         next_obs=data.draw(hnp.arrays(np.float64, (n, d), elements=floats)),
         terminated=data.draw(hnp.arrays(np.bool_, (n,))),
         truncated=data.draw(hnp.arrays(np.bool_, (n,))),
-        action_values=data.draw(hnp.arrays(np.float64, (k,), elements=floats)),
+        action_values=data.draw(hnp.arrays(np.float64, (k,), elements=floats, unique=True)),
     )
     back = Transitions.load(t.save(tmp_path_factory.mktemp("rt") / "t.npz"))
     assert back == t
