@@ -35,7 +35,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: module (relative to gym_transfer/, without .py) -> the tests that exercise it (not slow ones).
+#: The selection of every envs/ module: tests/envs without its timing benchmark.
+_ENV_TESTS = ["tests/envs", "-k", "not bench_envs_quick_runs"]
+
+#: module (relative to gym_transfer/, without .py; "envs/<file>" is the top-level envs/
+#: package, which the package installs as gym_transfer.envs) -> the tests that exercise it
+#: (not slow ones).
 MODULES: dict[str, list[str]] = {
     "agents/trlspi": ["tests/agents/test_trlspi.py", "tests/agents/test_trlspi_variants.py",
                       "tests/agents/test_trlspi_wiring.py"],
@@ -58,6 +63,11 @@ MODULES: dict[str, list[str]] = {
     "transitions": ["tests/test_transitions.py"],
     "experiments/records": ["tests/experiments/test_records.py", "tests/experiments/test_report_synthetic.py",
                             "tests/experiments/test_sweep_resume_false.py"],
+    # the top-level envs/ package, installed as gym_transfer.envs (see _prepare): every env
+    # test but the timing benchmark (7 s for all of tests/envs; one file per env would miss
+    # the registration, API and property tests that step every env)
+    **{f"envs/{name}": [*_ENV_TESTS] for name in ("mountain_car", "pole_swing_up", "inverted_pendulum",
+                                                   "mountain_car_3d", "wrappers", "_common", "__init__")},
 }
 #: The order of ``make mutation`` with no MODULES: highest risk first (issue 15).
 DEFAULT_ORDER = ["mapping/inter_task", "mapping/transfer", "agents/trlspi", "agents/lspi", "agents/lstdq",
@@ -129,12 +139,38 @@ def _config(module: str, tests: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _mirror(src: Path, dst: Path) -> None:
+    """``dst`` as a tree of real directories whose files link to ``src``'s ``.py`` and data files.
+
+    mutmut walks ``source_paths`` without following linked directories and copies each file
+    it finds (following the link) into ``mutants/``, so a mirror with real directories is
+    copied whole.
+    """
+    dst.mkdir(parents=True, exist_ok=True)
+    for entry in sorted(src.iterdir()):
+        if entry.name == "__pycache__":
+            continue
+        if entry.is_dir():
+            _mirror(entry, dst / entry.name)
+        elif not (dst / entry.name).exists():
+            (dst / entry.name).symlink_to(entry)
+
+
 def _prepare(module: str, fresh: bool) -> Path:
     work = ROOT / "build" / "mutation" / module.replace("/", "__")
     if fresh and work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True, exist_ok=True)
-    for name in ("gym_transfer", "envs", "tests"):
+    if module.startswith("envs/"):
+        # envs/ is installed as gym_transfer.envs (pyproject's package-dir), and the tests
+        # import it so. mutmut names a mutant by its file's path under the build directory
+        # and activates it by the function's __module__ at run time, so the two must agree:
+        # the env files go to gym_transfer/envs/ of a mirrored package, whose mutated copy
+        # (mutants/gym_transfer/envs/) is then found before the editable install's envs/.
+        _mirror(ROOT / "gym_transfer", work / "gym_transfer")
+        _mirror(ROOT / "envs", work / "gym_transfer" / "envs")
+    names = ("tests",) if module.startswith("envs/") else ("gym_transfer", "envs", "tests")
+    for name in names:
         link = work / name
         if not link.exists():
             link.symlink_to(ROOT / name, target_is_directory=True)

@@ -43,3 +43,53 @@ def test_config_mutates_one_module_against_its_tests():
     assert cfg["only_mutate"] == ["gym_transfer/agents/lspi.py"]
     assert cfg["pytest_add_cli_args_test_selection"] == [*run_mutmut.MODULES["agents/lspi"], "-m", "not slow"]
     assert cfg["process_isolation"] == "forkserver"
+
+
+def test_envs_keys_cover_every_env_file_and_name_its_import():
+    root = run_mutmut.ROOT
+    keys = {m for m in run_mutmut.MODULES if m.startswith("envs/")}
+    assert keys == {f"envs/{p.stem}" for p in (root / "envs").glob("*.py")}
+    for key in keys:
+        # the mutant names' module (_mutant_prefix) is the one the tests import the file as
+        name = run_mutmut._mutant_prefix(key, "f").removesuffix(".x_f__mutmut_")
+        spec = importlib.util.find_spec(name.removesuffix(".__init__"))
+        assert spec is not None and spec.origin is not None
+        assert Path(spec.origin).resolve() == (root / f"{key}.py").resolve()
+        assert run_mutmut.MODULES[key] == ["tests/envs", "-k", "not bench_envs_quick_runs"]
+
+
+def test_envs_build_dir_mirrors_the_package_with_envs_inside(tmp_path, monkeypatch):
+    import tomllib
+
+    root = tmp_path / "repo"
+    for rel in ("gym_transfer/__init__.py", "gym_transfer/mapping/spgp.py", "gym_transfer/py.typed",
+                "gym_transfer/__pycache__/x.pyc", "envs/__init__.py", "envs/mountain_car.py", "tests/t.py"):
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(rel)
+    (root / "pyproject.toml").write_text((run_mutmut.ROOT / "pyproject.toml").read_text())
+    monkeypatch.setattr(run_mutmut, "ROOT", root)
+
+    work = run_mutmut._prepare("envs/mountain_car", fresh=True)
+    assert work == root / "build" / "mutation" / "envs__mountain_car"
+    pkg = work / "gym_transfer"
+    # real directories (mutmut does not walk linked ones), files linking to the repository's
+    for d in (pkg, pkg / "mapping", pkg / "envs"):
+        assert d.is_dir() and not d.is_symlink()
+    for rel, target in (("__init__.py", "gym_transfer/__init__.py"), ("mapping/spgp.py", "gym_transfer/mapping/spgp.py"),
+                        ("py.typed", "gym_transfer/py.typed"), ("envs/mountain_car.py", "envs/mountain_car.py"),
+                        ("envs/__init__.py", "envs/__init__.py")):
+        assert (pkg / rel).is_symlink() and (pkg / rel).resolve() == (root / target).resolve()
+    assert not (pkg / "__pycache__").exists() and not (work / "envs").exists()
+    assert (work / "tests").resolve() == (root / "tests").resolve()
+    cfg = tomllib.loads((work / "pyproject.toml").read_text())["tool"]["mutmut"]
+    assert cfg["source_paths"] == ["gym_transfer"]
+    assert cfg["only_mutate"] == ["gym_transfer/envs/mountain_car.py"]
+    assert cfg["pytest_add_cli_args_test_selection"] == ["tests/envs", "-k", "not bench_envs_quick_runs",
+                                                         "-m", "not slow"]
+    # again without --fresh: the existing mirror is kept as it is
+    assert run_mutmut._prepare("envs/mountain_car", fresh=False) == work
+    assert (pkg / "envs" / "mountain_car.py").resolve() == (root / "envs/mountain_car.py").resolve()
+
+    # other modules keep the linked package
+    other = run_mutmut._prepare("agents/lspi", fresh=True)
+    assert (other / "gym_transfer").is_symlink() and (other / "envs").is_symlink()
