@@ -288,8 +288,10 @@ def ratio_ci(num: np.ndarray, den: np.ndarray, stat: str, seed: int = 0) -> tupl
     point = float(ratio(num, den))
     if num.size < 3 or np.all(num == num[0]) and np.all(den == den[0]):
         return point, math.nan, math.nan
-    res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
-                    method="BCa", random_state=np.random.default_rng(seed))
+    with warnings.catch_warnings():  # BCa's degenerate-data warning: handled by the fallback below
+        warnings.simplefilter("ignore")
+        res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
+                        method="BCa", random_state=np.random.default_rng(seed))
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     if not (math.isfinite(lo) and math.isfinite(hi)):  # BCa degenerates on ties: fall back to percentile
         res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
@@ -307,19 +309,73 @@ def load_runs() -> tuple[list[dict[str, str]], list[dict[str, str]]]:
     return fits, runs
 
 
-def per_seed(runs: list[dict[str, str]], pair: str, mode: str, arm: str) -> dict[int, float]:
-    """Seed -> mean control steps over its replicates."""
-    vals: dict[int, list[float]] = {}
+def paired_means(runs: list[dict[str, str]], pair: str, mode: str, arms: tuple[str, ...] = ARMS,
+                 seeds: set[int] | None = None) -> tuple[list[int], dict[str, np.ndarray]]:
+    """Each seed's mean control steps per arm, paired across the arms.
+
+    Only the seeds that every arm has, and on each seed only the held-out sets that every
+    arm has, so that the arms' values of a seed come from the same source samples.
+
+    Parameters
+    ----------
+    runs : list of dict
+        Rows of ``efficiency_runs_*.csv``.
+    pair, mode : str
+    arms : tuple of str, default=ARMS
+    seeds : set of int, optional
+        Restrict to these seeds (default: all).
+
+    Returns
+    -------
+    seeds : list of int
+        Ascending.
+    means : dict
+        Arm -> ndarray of shape (len(seeds),), aligned on ``seeds``.
+    """
+    vals: dict[tuple[str, int], dict[int, float]] = {}
     for r in runs:
-        if r["pair"] == pair and r["mode"] == mode and r["arm"] == arm:
-            vals.setdefault(int(r["seed"]), []).append(float(r["control_steps"]))
-    return {s: float(np.mean(v)) for s, v in vals.items()}
+        s = int(r["seed"])
+        if r["pair"] == pair and r["mode"] == mode and r["arm"] in arms and (seeds is None or s in seeds):
+            vals.setdefault((r["arm"], s), {})[int(r["rep"])] = float(r["control_steps"])
+    common = set.intersection(*({s for (a, s) in vals if a == arm} for arm in arms))
+    kept: list[int] = []
+    means: dict[str, list[float]] = {a: [] for a in arms}
+    for s in sorted(common):
+        reps = sorted(set.intersection(*(set(vals[(a, s)]) for a in arms)))
+        if reps:
+            kept.append(s)
+            for a in arms:
+                means[a].append(float(np.mean([vals[(a, s)][k] for k in reps])))
+    return kept, {a: np.array(v) for a, v in means.items()}
+
+
+def ratio_rows(runs: list[dict[str, str]], pair: str, mode: str, seeds: set[int] | None = None,
+               stats: tuple[str, ...] = ("mean", "iqm")) -> list[dict[str, Any]]:
+    """Every ratio of :data:`RATIOS` to the comparator T∘χ* on ``pair``/``mode`` ([] without data).
+
+    One row per (ratio, statistic): the point, the paired 95 % BCa interval over seeds, the
+    number of seeds and of held-out sets per seed, and both arms' mean steps.
+    """
+    used, M = paired_means(runs, pair, mode, seeds=seeds)
+    if not used:
+        return []
+    sets = sets_per_seed([r for r in runs if int(r["seed"]) in set(used)], pair, mode)
+    rows = []
+    for name, (arm, label) in RATIOS.items():
+        for stat in stats:
+            pt, lo, hi = ratio_ci(M[arm], M["comparator"], stat)
+            rows.append({"pair": pair, "mode": mode, "ratio": name, "statistic": stat, "value": pt,
+                         "ci_low": lo, "ci_high": hi, "n_seeds": len(used), "reps_per_seed": sets,
+                         "numerator_mean_steps": float(M[arm].mean()),
+                         "comparator_mean_steps": float(M["comparator"].mean()), "label": label})
+    return rows
 
 
 def aggregate(args: argparse.Namespace) -> None:
     global OUT, FITS, TAG
     OUT, FITS, TAG = Path(args.out), Path(args.out) / FITS.name, args.tag
     fits, runs = load_runs()
+    all_fits = fits
     # per pair, the newest learner revision fitted for it (or the one asked for)
     newest = {f["pair"]: f["learner_rev"] for f in fits}
     fits = [f for f in fits if f["learner_rev"] == (args.learner_rev or newest[f["pair"]])]
@@ -332,32 +388,22 @@ def aggregate(args: argparse.Namespace) -> None:
     steps: dict[tuple[str, str, str], tuple[float, float, float, int]] = {}
     for pair in PAIRS:
         for mode in MODES:
-            per = {a: per_seed(runs, pair, mode, a) for a in ARMS}
-            seeds = sorted(set.intersection(*(set(v) for v in per.values()))) if all(per.values()) else []
+            seeds, M = paired_means(runs, pair, mode)
             if not seeds:
                 continue
-            sets = sets_per_seed(runs, pair, mode)
-            M = {a: np.array([per[a][s] for s in seeds]) for a in ARMS}
             rng = np.random.default_rng(1)
             for a in ARMS:
                 b = rng.choice(M[a], size=(4000, M[a].size)).mean(axis=1)
                 steps[(pair, mode, a)] = (float(M[a].mean()), float(np.quantile(b, 0.025)),
                                           float(np.quantile(b, 0.975)), len(seeds))
-            for name, (arm, label) in RATIOS.items():
-                for stat in ("mean", "iqm"):
-                    pt, lo, hi = ratio_ci(M[arm], M["comparator"], stat)
-                    table.append({"pair": pair, "mode": mode, "ratio": name, "statistic": stat, "value": pt,
-                                  "ci_low": lo, "ci_high": hi, "n_seeds": len(seeds), "reps_per_seed": sets,
-                                  "numerator_mean_steps": float(M[arm].mean()),
-                                  "comparator_mean_steps": float(M["comparator"].mean()), "label": label,
-                                  "learner_rev": newest.get(pair, "")})
+            table += [{**row, "learner_rev": newest.get(pair, "")} for row in ratio_rows(runs, pair, mode)]
     if not table:
         raise SystemExit("no complete (pair, mode) yet")
     with (OUT / f"efficiency{TAG}.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(table[0]))
         w.writeheader()
         w.writerows(table)
-    _write_md(table, steps, fits, runs, learner, commits)
+    _write_md(table, steps, fits, runs, learner, commits, all_fits)
     _plot(table, steps)
     print((OUT / f"efficiency{TAG}.md").read_text())
 
@@ -389,11 +435,9 @@ def narrowing(runs: list[dict[str, str]], mode: str = "simulate") -> list[dict[s
         top = len(reps_have)
         for r_max in sorted({x for x in (1, 2, 4, 8, 16, top) if x <= top}):  # the first r_max sets of each seed
             sub = [r for r in runs if int(r["rep"]) < r_max]
-            per = {a: per_seed(sub, pair, mode, a) for a in ("learned", "comparator", "exact")}
-            seeds = sorted(set.intersection(*(set(v) for v in per.values())))
+            seeds, M = paired_means(sub, pair, mode, arms=("learned", "comparator", "exact"))
             if len(seeds) < 3:
                 continue
-            M = {a: np.array([per[a][s] for s in seeds]) for a in per}
             row: dict[str, Any] = {"pair": pair, "mode": mode, "sets_per_seed": sets_per_seed(sub, pair, mode),
                                    "n_seeds": len(seeds)}
             for name, arm in (("efficiency", "learned"), ("control_exact", "exact")):
@@ -406,8 +450,52 @@ def _fmt(pt: float, lo: float, hi: float) -> str:
     return f"{pt:.2f} [{lo:.2f}, {hi:.2f}]" if math.isfinite(lo) else f"{pt:.2f}"
 
 
+def kept_sections(md: str, prefix: str = "## Pre-registered") -> list[str]:
+    """The sections of an earlier efficiency.md whose heading starts with ``prefix``, verbatim.
+
+    A plan written before a run lives in the results file it is about, and survives its
+    regeneration.
+    """
+    out: list[str] = []
+    for block in ("\n" + md).split("\n## ")[1:]:
+        if ("## " + block).startswith(prefix):
+            out.append(("## " + block).rstrip("\n"))
+    return out
+
+
+def by_seed_count(runs: list[dict[str, str]], first: int = 20, mode: str = "simulate") -> list[dict[str, Any]]:
+    """Ratios of means on seeds ``0 … first − 1`` and on every seed present, per pair (pre-registered view)."""
+    out = []
+    for pair in PAIRS:
+        have = sorted({int(r["seed"]) for r in runs if r["pair"] == pair and r["mode"] == mode})
+        subsets = [set(range(first)) & set(have)] + ([set(have)] if len(have) > first else [])
+        for sub in subsets:
+            if not sub:
+                continue
+            rows = {r["ratio"]: r for r in ratio_rows(runs, pair, mode, seeds=sub, stats=("mean",))}
+            if rows:
+                out.append({"pair": pair, "seeds": f"{min(sub)}–{max(sub)}", **rows})
+    return out
+
+
+def reproduced(fits: list[dict[str, str]], all_fits: list[dict[str, str]]) -> dict[str, dict[str, tuple[int, int]]]:
+    """Pair -> older revision -> (seeds whose χ is identical by digest, seeds fitted at both revisions)."""
+    out: dict[str, dict[str, tuple[int, int]]] = {}
+    for pair in PAIRS:
+        mine = {int(f["seed"]): digest(f) for f in fits if f["pair"] == pair}
+        for f in all_fits:
+            if f["pair"] == pair and f["learner_rev"] not in {g["learner_rev"] for g in fits if g["pair"] == pair} \
+                    and int(f["seed"]) in mine:
+                k, n = out.setdefault(pair, {}).get(f["learner_rev"], (0, 0))
+                out[pair][f["learner_rev"]] = (k + (digest(f) == mine[int(f["seed"])]), n + 1)
+    return out
+
+
 def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dict[str, str]],
-              runs: list[dict[str, str]], learner: str, commits: list[str]) -> None:
+              runs: list[dict[str, str]], learner: str, commits: list[str],
+              all_fits: list[dict[str, str]] | None = None) -> None:
+    md = OUT / f"efficiency{TAG}.md"
+    kept = kept_sections(md.read_text()) if md.exists() else []
     cpu_fit = sum(float(f["fit_cpu_s"]) for f in fits)
     cpu_runs = sum(float(r["cpu_s"]) for r in runs)
     lines = [
@@ -418,13 +506,23 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
         "Per (pair, seed): χ fit once on the pair's 5,000 + 2,000 samples; T = the symmetry χ chose (assess's "
         "best_symmetry); then, on each of several held-out sets of 2,000 source samples (the pair's regime), "
         "TrLSPI with five mappings on the same samples and seeds, 10 greedy evaluation episodes (cap 3,000). "
-        "A seed's value is its mean over the replicates; the ratios are of means (or IQMs) over seeds, with a "
+        "A seed's value is its mean over the replicates (those every arm has); the ratios are of means (or IQMs) over seeds, with a "
         "paired 95 % BCa bootstrap over seeds. The **exact** control is an exactly right mapping in place of χ "
         "(what a perfect learner gets under LSPI's noise); the **wrong** control keeps χ*'s state distribution "
         "but breaks every sample's correspondence (source pole angle flipped); **T∘χ* with χ's spread** is the "
         "exact mapping with each target dimension scaled about its mean by the learned χ's spread (std of "
         "its mapped states ÷ T∘χ*'s, over the seed's fit samples): it isolates what χ's contraction alone costs.",
         "",
+    ]
+    same = reproduced(fits, all_fits or fits)
+    if same:
+        lines += ["Refits of the same seeds at older learner revisions, identical χ (digest of matrices, offset, "
+                  "action map and symmetry; runs are matched to fits by that digest): " + "; ".join(
+                      f"{PAIR_LABELS[p]} " + ", ".join(f"{k} of {n} at `{rev}`" for rev, (k, n) in d.items())
+                      for p, d in same.items()) + ".", ""]
+    for sec in kept:
+        lines += [sec, ""]
+    lines += [
         "## Ratios to T ∘ χ* (goal: efficiency ≥ 0.9)", "",
         "| pair | TrLSPI mode | seeds × reps | " + " | ".join(f"{RATIOS[r][1]}: mean | IQM" for r in RATIOS) + " |",
         "| --- | --- | --- |" + " --- | --- |" * len(RATIOS),
@@ -462,6 +560,16 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
             if (pair, mode, "learned") in steps:
                 lines.append(f"| {PAIR_LABELS[pair]} | {mode} | " + " | ".join(
                     "{:.0f} [{:.0f}, {:.0f}]".format(*steps[(pair, mode, a)][:3]) for a in ARMS) + " |")
+    split = by_seed_count(runs)
+    if any(int(r["seeds"].split("–")[1]) >= 20 for r in split) and len({r["seeds"] for r in split}) > 1:
+        lines += ["", "## The first 20 seeds and all seeds side by side (TrLSPI simulate)", "",
+                  "Ratio of means [95 % paired BCa bootstrap over seeds]; the same runs, restricted by seed.", "",
+                  "| pair | seeds | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " |",
+                  "| --- | --- | --- |" + " --- |" * len(RATIOS)]
+        for r in split:
+            e = r["efficiency"]
+            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['seeds']} | {e['n_seeds']} × {e['reps_per_seed']} | "
+                         + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS) + " |")
     lines += ["", "## The learned mappings", "",
               "| pair | seeds | min R² over state dims (mean, min) | symmetry chosen | fit CPU s (median) |",
               "| --- | --- | --- | --- | --- |"]
@@ -486,7 +594,7 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
         lines.append(f"| {PAIR_LABELS[row['pair']]} | {row['n_seeds']} × {row['sets_per_seed']} | {_fmt(*e)} | "
                      f"{e[2] - e[1]:.2f} | {_fmt(*c)} | {c[2] - c[1]:.2f} |")
     lines += ["", f"![transfer efficiency](efficiency{TAG}.png)", ""]
-    (OUT / f"efficiency{TAG}.md").write_text("\n".join(lines) + "\n")
+    md.write_text("\n".join(lines) + "\n")
 
 
 def _tick(idx: dict[Any, dict[str, Any]], pair: str, mode: str) -> str:
