@@ -57,10 +57,10 @@ def test_ratio_ci_is_a_ratio_of_means_not_a_mean_of_ratios() -> None:
 
 
 def test_ratio_ci_iqm_trims_a_quarter_each_side() -> None:
-    num = np.array([1.0, 2, 3, 4, 5, 6, 7, 1000])
+    num = np.array([1.0, 2, 3, 4, 6, 9, 20, 1000])
     den = np.full(8, 2.0) + np.arange(8) * 1e-3
     pt, _, _ = be.ratio_ci(num, den, "iqm")
-    assert pt == pytest.approx(4.5 / trim_mean(den, 0.25))  # [3, 4, 5, 6]; the mean (128.5) would be far off
+    assert pt == pytest.approx(5.5 / trim_mean(den, 0.25))  # [3, 4, 6, 9]; the median is 5, the mean 130.6
     assert be.ratio_ci(num, den, "mean")[0] == pytest.approx(num.mean() / den.mean())
 
 
@@ -86,19 +86,20 @@ def test_ratio_ci_without_spread_or_seeds_has_no_interval() -> None:
 
 # ------------------------------------------------------------------ paired_means
 def test_paired_means_align_seeds_and_held_out_sets_across_arms() -> None:
-    runs = _runs({5: {"comparator": [100, 300], "learned": [50, 250]},
-                  1: {"comparator": [1000, 3000], "learned": [900]},  # learned has rep 0 only
+    runs = _runs({16: {"comparator": [100, 300], "learned": [50, 250]},
+                  9: {"comparator": [1000, 3000], "learned": [900]},  # learned has rep 0 only
                   3: {"comparator": [7, 7]}})
     runs = [r for r in runs if not (r["seed"] == "3" and r["arm"] == "learned")]  # seed 3 lacks an arm
-    runs.reverse()  # row order must not matter
+    order = np.random.default_rng(0).permutation(len(runs))
+    runs = [runs[i] for i in order]  # row order must not matter (nor set order: {16, 9} iterates 16 first)
     seeds, M = be.paired_means(runs, "psu-to-psu", "simulate")
-    assert seeds == [1, 5]
-    # seed 1: rep 0 only, for every arm (1000, not the mean 2000 of the comparator's two sets)
+    assert seeds == [9, 16]
+    # seed 9: rep 0 only, for every arm (1000, not the mean 2000 of the comparator's two sets)
     np.testing.assert_allclose(M["comparator"], [1000, 200])
     np.testing.assert_allclose(M["learned"], [900, 150])
     np.testing.assert_allclose(M["exact"], [1000, 200])
-    seeds, M = be.paired_means(runs, "psu-to-psu", "simulate", arms=("learned", "comparator"), seeds={5})
-    assert seeds == [5] and M["learned"].tolist() == [150]
+    seeds, M = be.paired_means(runs, "psu-to-psu", "simulate", arms=("learned", "comparator"), seeds={16})
+    assert seeds == [16] and M["learned"].tolist() == [150]
     assert be.paired_means(runs, "psu-to-psu", "nearest")[0] == []
     assert be.paired_means(runs, "cartpole-to-psu", "simulate")[0] == []
 
