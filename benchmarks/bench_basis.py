@@ -17,11 +17,11 @@ import numpy as np
 
 import gym_transfer  # noqa: F401  (registers the environments)
 from gym_transfer import LSPI, collect_transitions, evaluate
-from gym_transfer.agents import PolynomialBasis, RBFBasis
+from gym_transfer.agents import Basis, PolynomialBasis, RBFBasis
 
 
-def bases(env: gym.Env) -> dict[str, object]:
-    low, high = (np.asarray(b) for b in env.unwrapped.sampling_bounds)
+def bases(env: gym.Env) -> dict[str, Basis]:
+    low, high = (np.asarray(b) for b in env.unwrapped.sampling_bounds)  # type: ignore[attr-defined]
     return {
         "RBF 3^4 + constant (default)": RBFBasis(low=low, high=high, n_centers=3),
         "polynomial degree 2": PolynomialBasis(4, 2, low=low, high=high),

@@ -37,6 +37,7 @@ import numpy as np
 
 import gym_transfer  # noqa: F401  (registers the envs)
 from gym_transfer.mapping import MAPPING_METHODS, assess, fit_mapping
+from gym_transfer.mapping.base import Mapping
 from gym_transfer.pairs import get_pair
 
 PAIRS = ("psu-to-psu", "psu-to-psu-transformed", "cartpole-to-psu", "mc-to-mc3d", "mc-to-psu")
@@ -60,10 +61,13 @@ def run_one(pair_id: str, method: str, seed: int, held_out: int) -> dict[str, An
     source, target = pair.collect(seed)
     held, _ = pair.collect(10_000 + seed, n_source=held_out, n_target=2)
     t0 = time.perf_counter()
+    chi: Mapping
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarnings of the paper's stages are known (docs/mapping.md)
         if method == "reference":
-            chi = pair.reference_mapping(src_env, tgt_env).fit(source, target)
+            ref = pair.reference_mapping(src_env, tgt_env)
+            assert ref is not None  # run() adds the reference only on pairs that have one
+            chi = ref.fit(source, target)
         else:
             chi = fit_mapping(source, target, method=method, random_state=seed)
     fit_s = time.perf_counter() - t0
@@ -225,11 +229,11 @@ def aggregate(args: argparse.Namespace) -> None:
              "| pair | paper χ | GW + SPGP | GW ÷ paper (median of per-seed ratios) | dynamics-consistent |",
              "| --- | --- | --- | --- | --- |"]
     for pair in PAIRS:
-        p, g, d = (col(pair, m, "fit_seconds") for m in ("paper", "gromov-wasserstein", "dynamics"))
-        k = min(len(p), len(g))
-        ratio = f"{np.median(g[:k] / p[:k]):.2f}" if k else "–"
-        speed.append(f"| {PAIR_LABELS[pair]} | {np.median(p):.1f} | {np.median(g):.1f} | {ratio} | "
-                     f"{np.median(d):.1f} (max {np.max(d):.1f}) |" if len(p) and len(g) and len(d) else
+        t_p, t_g, t_d = (col(pair, m, "fit_seconds") for m in ("paper", "gromov-wasserstein", "dynamics"))
+        k = min(len(t_p), len(t_g))
+        ratio = f"{np.median(t_g[:k] / t_p[:k]):.2f}" if k else "–"
+        speed.append(f"| {PAIR_LABELS[pair]} | {np.median(t_p):.1f} | {np.median(t_g):.1f} | {ratio} | "
+                     f"{np.median(t_d):.1f} (max {np.max(t_d):.1f}) |" if len(t_p) and len(t_g) and len(t_d) else
                      f"| {PAIR_LABELS[pair]} | – | – | – | – |")
     (OUT / "speed.md").write_text("\n".join(speed) + "\n")
     _plot(summary, col, rng)

@@ -20,7 +20,7 @@ import gym_transfer  # noqa: F401  (registers the envs)
 from gym_transfer import collect_transitions
 
 
-def steps_per_second(env_id: str, actions: np.ndarray) -> float:
+def steps_per_second(env_id: str, actions: list[int]) -> float:
     env = gym.make(env_id)
     env.reset(seed=0)
     step, reset = env.step, env.reset

@@ -66,6 +66,7 @@ def main() -> None:
     # 2. One LSTDQ iteration against lstsq of the same system.
     psi, psi2 = agent.basis.phi(samples.obs), agent.basis.phi(samples.next_obs)
     n_a = agent.n_actions
+    assert agent.weights_ is not None  # fitted above
     next_actions = np.argmax(psi2 @ block_weights(agent.weights_, n_a), axis=1)
     system = BlockLSTDQ(psi, samples.actions, samples.rewards, psi2, n_a, absorbing=samples.terminated, ridge=1e-6)
     A, b = system.matrices(next_actions, 0.95)

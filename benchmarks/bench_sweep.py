@@ -96,7 +96,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         metas = [build_seed_artefacts(config, tmp, s) for s in config.seeds]
         artefacts_s = time.perf_counter() - t0
         art_src = artefact_dir(tmp, 0).parent
-        t1, t2, rows = [], [], []
+        t1: list[float] = []
+        t2: list[float] = []
+        rows: list[dict] = []
         for _ in range(repeats):
             e1, rows = _timed_sweep(config, art_src, 1, None)
             e2, _ = _timed_sweep(config, art_src, 2, args.backend)
