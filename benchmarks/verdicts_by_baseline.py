@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 from gym_transfer.experiments import SweepConfig, conclusion_verdicts, read_rows
+from gym_transfer.experiments.methods import available_methods
 from gym_transfer.experiments.report import _p_text
 from gym_transfer.experiments.sweep import CONFIG_NAME, CSV_NAME
 
@@ -28,7 +29,8 @@ def main() -> None:
     out = Path(args.out)
     rows = [r for r in read_rows(out / CSV_NAME) if not r["error"]]
     cfg = SweepConfig.from_dict(json.loads((out / CONFIG_NAME).read_text())["config"])
-    baselines = sorted({r["method"] for r in rows if r["kind"] == "baseline"})
+    order = {m: i for i, m in enumerate(available_methods())}  # the package's method order, as the report
+    baselines = sorted({r["method"] for r in rows if r["kind"] == "baseline"}, key=lambda m: (order.get(m, len(order)), m))
     transfers = [m for m in cfg.methods if any(r["method"] == m and r["kind"] == "transfer" for r in rows)]
     seeds = sorted({int(r["seed"]) for r in rows})
     grid = sorted({int(r["n_samples"]) for r in rows})

@@ -145,10 +145,15 @@ def conclusion_verdicts(
     list of Verdict
         Conclusions 1, 2, 3 in order.
     """
+    from gym_transfer.experiments.methods import available_methods
+
     index = _index(rows)
     kinds = {r["method"]: r["kind"] for r in rows}
-    baselines = [m for m, k in kinds.items() if k == "baseline"]
-    transfers = [m for m, k in kinds.items() if k == "transfer"]
+    # Registry order (as the report's tables), not the rows' order, which is the order runs finished in.
+    order = {m: i for i, m in enumerate(available_methods())}
+    methods = sorted(kinds, key=lambda m: (order.get(m, len(order)), m))
+    baselines = [m for m in methods if kinds[m] == "baseline"]
+    transfers = [m for m in methods if kinds[m] == "transfer"]
     ns_all = sorted({int(r["n_samples"]) for r in rows})
     seeds = sorted({int(r["seed"]) for r in rows})
     lo, hi = fixed_n_window
