@@ -464,3 +464,118 @@ def test_one_mixed_sample_and_the_mixed_part_seeded(setup):
     # (a range of 61 seeds would repeat one with probability 1 - 1e-7)
     assert len(set(spy.seeds[2:])) == 40 and all(isinstance(s, int) for s in spy.seeds)
     assert len({r.transferred_.obs[10].tobytes() for r in runs[2:]}) == 40
+
+
+# ------------------------------------ from session 4's mutmut run (main 1273a61)
+def test_transfer_diagnostics_passes_the_mapping_and_the_source(setup):
+    # (mutmut: the mapping or the source dropped or None survived: then the pool-relative
+    # entries and chi_std_mean are NaN)
+    from gym_transfer.agents.trlspi import transfer_diagnostics
+    from gym_transfer.mapping.diagnostics import diagnostics
+
+    env, mapping, source = setup
+    used = source[:80]
+    transferred = mapping.transfer(used, random_state=0)
+    got = transfer_diagnostics(transferred, mapping, source=used)
+    assert _same(got, diagnostics(mapping, transferred, source=used))
+    assert np.isfinite([got["chi_std_mean"], got["spread_ratio_mean"], got["coverage"]]).all()
+    alone = transfer_diagnostics(transferred)  # no pool, no source: those entries NaN
+    assert np.isnan([alone["chi_std_mean"], alone["spread_ratio_mean"], alone["coverage"]]).all()
+
+
+def test_an_unfitted_agent_refuses_to_act_or_save_naming_itself(setup, tmp_path):
+    # (mutmut: the owner of check_fitted's message None or "NoneType" survived)
+    env, mapping, source = setup
+    agent = TrLSPI(env, mapping, source_samples=source, **SMALL)
+    msg = "^" + re.escape("This TrLSPI instance is not fitted yet. Call 'fit' or 'learn' first.") + "$"
+    for act in (lambda: agent.q_values(np.zeros(4)), lambda: agent.predict(np.zeros(4)),
+                lambda: agent.save(tmp_path / "x")):
+        with pytest.raises(NotFittedError, match=msg):
+            act()
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.fixture(scope="module")
+def simulate_agent(setup):
+    env, mapping, source = setup
+    return TrLSPI(env, mapping, source_samples=source, n_transfer=90, mode="simulate", random_state=1,
+                  **SMALL).learn()
+
+
+def test_save_load_keeps_simulate_mode_and_the_basis(setup, simulate_agent, tmp_path):
+    # (mutmut: "mode" saved under another key, or the loaded mode always "nearest", and
+    # the loaded basis None survived: the round-trip test used mode="nearest" only)
+    env, _, _ = setup
+    agent = simulate_agent
+    back = TrLSPI.load(agent.save(tmp_path / "sim"), env=env)
+    assert (back.mode, back.n_transfer, back.mix_fraction) == ("simulate", 90, 0.0)
+    x = np.random.default_rng(3).uniform([-3, -2, -0.35, -2], [3, 2, 0.35, 2], size=(25, 4))
+    assert back.basis is back.lspi_.basis
+    np.testing.assert_array_equal(back.basis.phi(x), agent.basis.phi(x))
+    np.testing.assert_array_equal(back.q_values(x), agent.q_values(x))
+
+
+def _rewrite_meta(src, dst, **changes):
+    """A copy of the .npz file ``src`` with its JSON metadata changed."""
+    import json
+
+    with np.load(src, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = {**json.loads(str(arrays["__meta__"])), **changes}
+    meta = {k: v for k, v in meta.items() if v is not None}
+    arrays["__meta__"] = np.array(json.dumps(meta))
+    np.savez(dst, **arrays)
+    return dst
+
+
+def test_load_refuses_foreign_newer_and_half_marked_files(setup, simulate_agent, tmp_path):
+    # (mutmut: read_npz's name "TrLSPI" replaced, its max_version 1 -> 2, and the class
+    # check's `or` -> `and` survived)
+    env, mapping, _ = setup
+    saved = simulate_agent.save(tmp_path / "sim")
+    foreign = mapping.save(tmp_path / "chi")
+    with pytest.raises(ValueError, match="^" + re.escape(
+            f"{str(foreign)!r} is not a valid TrLSPI file: its format is 'gym_transfer.InterTaskMapping', "
+            "not 'gym_transfer.LSPI'") + "$"):
+        TrLSPI.load(foreign)
+    newer = _rewrite_meta(saved, tmp_path / "newer.npz", version=2)
+    with pytest.raises(ValueError, match="^" + re.escape(
+            f"{str(newer)!r} is not a valid TrLSPI file: its format version 2 is newer than 1; upgrade "
+            "gym-transfer") + "$"):
+        TrLSPI.load(newer)
+    # marked as TrLSPI's but without its settings: not read as a TrLSPI
+    half = _rewrite_meta(saved, tmp_path / "half.npz", trlspi=None)
+    with pytest.raises(ValueError, match="^" + re.escape(
+            f"{str(half)!r} holds a plain LSPI policy, not a TrLSPI one: load it with LSPI.load.") + "$"):
+        TrLSPI.load(half)
+
+
+def test_load_checks_the_env_against_the_file(simulate_agent, tmp_path):
+    # (mutmut: env not passed on to LSPI.load survived: no test loaded with a wrong env)
+    saved = simulate_agent.save(tmp_path / "sim")
+    with pytest.raises(ValueError, match=r"^The 'env' parameter of LSPI\.load must be like the saved one "
+                                         r"\(obs_dim=4, "):
+        TrLSPI.load(saved, env=gym.make("CartPole-v1"))
+    assert TrLSPI.load(saved).env is None
+
+
+class _FitOn(_WrongTask):
+    """The fitted mapping, its target_ relabelled with another env id."""
+
+    def __getattr__(self, name):
+        if name == "target_":
+            import dataclasses
+
+            return dataclasses.replace(self._inner.target_, env_id=self._how)
+        return getattr(self._inner, name)
+
+
+def test_a_mapping_fit_on_an_unregistered_task_warns(setup):
+    # (mutmut: an id gymnasium does not know counted as the same task survived)
+    env, mapping, source = setup
+    with pytest.warns(UserWarning) as rec:
+        TrLSPI(env, _FitOn(mapping, "NotRegistered-v3"), source_samples=source, **SMALL)
+    assert [str(w.message) for w in rec] == [
+        "TrLSPI: the mapping was fit on target samples of 'NotRegistered-v3', but this agent's env is "
+        "'PoleSwingUp-v0'. χ maps into the task it was fit on; fit one for 'PoleSwingUp-v0' unless the two "
+        "are meant to be the same task."]
