@@ -19,6 +19,7 @@ import pytest
 from gym_transfer import Transitions, collect_transitions
 from gym_transfer.agents import LSPI, NotFittedError, PolynomialBasis, TrLSPI, evaluate
 from gym_transfer.mapping import HandCodedMapping, InterTaskMapping
+from gym_transfer.mapping.transfer import TransferOptions
 
 pytestmark = pytest.mark.filterwarnings("ignore::gym_transfer.agents.ConvergenceWarning")
 
@@ -579,3 +580,86 @@ def test_a_mapping_fit_on_an_unregistered_task_warns(setup):
         "TrLSPI: the mapping was fit on target samples of 'NotRegistered-v3', but this agent's env is "
         "'PoleSwingUp-v0'. χ maps into the task it was fit on; fit one for 'PoleSwingUp-v0' unless the two "
         "are meant to be the same task."]
+
+
+class _TransferOnly:
+    """Has ``transfer`` but not ``predict``: not a Mapping."""
+
+    def transfer(self, *args, **kwargs):  # pragma: no cover - never called
+        raise AssertionError
+
+
+def _exact(text: str) -> str:
+    return "^" + re.escape(text) + "$"
+
+
+@pytest.mark.parametrize(("make", "exc", "message"), [
+    (lambda env, m, s: TrLSPI(env, _TransferOnly(), source_samples=s, **SMALL), TypeError,
+     "The 'mapping' parameter of TrLSPI must be an InterTaskMapping or another gym_transfer.mapping.base.Mapping. "
+     "Got '_TransferOnly' instead."),
+    (lambda env, m, s: TrLSPI(env, m, source_samples=s.triplets(), **SMALL), TypeError,
+     "The 'source_samples' parameter of TrLSPI must be None or a Transitions. Got 'ndarray' instead."),
+    (lambda env, m, s: TrLSPI(env, m, source_samples=s, n_transfer=0, **SMALL), ValueError,
+     "The 'n_transfer' parameter of TrLSPI must be an int >= 1. Got 0 instead."),
+    (lambda env, m, s: TrLSPI(env, m, source_samples=s, transfer_options={"replace": False}, **SMALL), TypeError,
+     "The 'transfer_options' parameter of TrLSPI must be None or a TransferOptions. Got 'dict' instead."),
+    (lambda env, m, s: TrLSPI(env, m, source_samples=s, transfer_options=TransferOptions(k_nearest=2),
+                              replace=False, **SMALL), ValueError,
+     "The 'transfer_options' parameter of TrLSPI must be None when transfer options are also given as keywords. "
+     "Got TransferOptions(actions='decoded', balance_actions=False, replace=True, k_nearest=2, std_quantile=None, "
+     "max_std=None, posterior='mean', posterior_scale=1.0) instead."),
+    (lambda env, m, s: TrLSPI(env, m, source_samples=s, transfer_options=TransferOptions(actions="all"), **SMALL),
+     ValueError, "The 'actions' parameter of TrLSPI must be 'decoded' when mode='nearest' (a pool sample has one "
+     "action). Got 'all' instead."),
+    (lambda env, m, s: TrLSPI(gym.make("Pendulum-v1"), m, source_samples=s, **SMALL), TypeError,
+     "TrLSPI needs a Discrete action space (it picks among a finite set of actions). Got Box(-2.0, 2.0, (1,), "
+     "float32) instead; discretise a Box action space first."),
+    (lambda env, m, s: TrLSPI(gym.make("CartPole-v1"), m, source_samples=s, mix_fraction=0.5, **SMALL), ValueError,
+     "The 'env' parameter of TrLSPI must be an env with sampling_bounds when mix_fraction > 0. Got 'CartPoleEnv' "
+     "instead."),
+    (lambda env, m, s: TrLSPI(env, m, source_samples=s, random_state="abc", **SMALL), TypeError,
+     "The 'random_state' parameter of TrLSPI must be None, a non-negative int or a numpy Generator. Got 'abc' "
+     "instead."),
+], ids=["mapping", "source_samples", "n_transfer", "options_type", "options_and_keywords", "options_mode", "env",
+        "mix_without_bounds", "random_state"])
+def test_constructor_errors_are_exact(setup, make, exc, message):
+    # (mutmut: every part of these messages — owner, parameter, expected, got, the
+    # exception class — and the mapping check's `and` -> `or` survived; the old tests
+    # matched a prefix of some and none of the others)
+    env, mapping, source = setup
+    with pytest.raises(exc, match=_exact(message)):
+        make(env, mapping, source)
+
+
+def test_transfer_options_object_is_used_as_given(setup):
+    # the other side of the options checks: a TransferOptions alone is accepted and kept;
+    # the constructor stores its parameters as given (scikit-learn's convention)
+    env, mapping, source = setup
+    assert TrLSPI(env, mapping, source_samples=source, random_state=5, **SMALL).random_state == 5
+    opts = TransferOptions(replace=False)
+    agent = TrLSPI(env, mapping, source_samples=source, transfer_options=opts, **SMALL)
+    assert agent.transfer_options is opts
+    simulate = TransferOptions(actions="all")
+    assert TrLSPI(env, mapping, source_samples=source, mode="simulate", transfer_options=simulate,
+                  **SMALL).transfer_options is simulate
+
+
+def test_lspi_options_are_checked_at_construction(setup):
+    # (mutmut: the LSPI options left out of the constructor's template LSPI survived: a
+    # bad option then surfaced only after the transfer, in learn)
+    env, mapping, source = setup
+    with pytest.raises(ValueError, match=_exact("The 'max_iter' parameter of LSPI must be an int >= 1. Got -1 instead.")):
+        TrLSPI(env, mapping, source_samples=source, basis=BASIS, max_iter=-1)
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'n_iterations'"):
+        TrLSPI(env, mapping, source_samples=source, basis=BASIS, n_iterations=3)
+
+
+def test_a_new_agent_has_learned_nothing(setup):
+    # (mutmut: each of these initial values replaced survived: an agent that has not
+    # learned must not report iterations, convergence, samples or times)
+    env, mapping, source = setup
+    agent = TrLSPI(env, mapping, source_samples=source, **SMALL)
+    assert (agent.lspi_, agent.transferred_, agent.source_used_, agent.diagnostics_, agent.weights_) == (None,) * 5
+    assert (agent.n_mixed_, agent.n_iter_, agent.converged_) == (0, 0, False)
+    assert type(agent.n_mixed_) is int and type(agent.n_iter_) is int and agent.converged_ is False
+    assert np.isnan(agent.transfer_time_) and np.isnan(agent.lspi_time_)
