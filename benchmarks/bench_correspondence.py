@@ -51,11 +51,12 @@ EFFICIENCY_PAIRS = ("psu-to-psu", "psu-to-psu-transformed", "cartpole-to-psu")
 OUT = Path("results/mapping")
 FIELDS = ["pair", "method", "seed", "fit_seconds", "r2_min", "r2_mean", "r2", "best_symmetry", "action_accuracy",
           "pairing_accuracy", "dynamics_score", "state_distance_ratio", "action_balance", "source_information",
-          "transfer_steps", "reference_steps", "transfer_efficiency", "transfer_mode", "fit_times"]
+          "transfer_steps", "reference_steps", "transfer_efficiency", "transfer_mode", "fit_times", "options"]
 
 
-def run_one(pair_id: str, method: str, seed: int, held_out: int) -> dict[str, Any]:
-    """Fit (unless the reference) and assess one (pair, method, seed)."""
+def run_one(pair_id: str, method: str, seed: int, held_out: int, options: dict[str, Any] | None = None
+            ) -> dict[str, Any]:
+    """Fit (unless the reference) and assess one (pair, method, seed); ``options`` go to ``fit_mapping``."""
     pair = get_pair(pair_id)
     src_env, tgt_env = pair.make_source(), pair.make_target()
     source, target = pair.collect(seed)
@@ -69,7 +70,7 @@ def run_one(pair_id: str, method: str, seed: int, held_out: int) -> dict[str, An
             assert ref is not None  # run() adds the reference only on pairs that have one
             chi = ref.fit(source, target)
         else:
-            chi = fit_mapping(source, target, method=method, random_state=seed)
+            chi = fit_mapping(source, target, method=method, random_state=seed, **(options or {}))
     fit_s = time.perf_counter() - t0
     eff = pair.has_reference and pair_id in EFFICIENCY_PAIRS and method != "reference"
     with warnings.catch_warnings():
@@ -87,6 +88,7 @@ def run_one(pair_id: str, method: str, seed: int, held_out: int) -> dict[str, An
         "reference_steps": rep.reference_steps, "transfer_efficiency": rep.transfer_efficiency,
         "transfer_mode": rep.transfer_mode,
         "fit_times": json.dumps({k: round(float(v), 3) for k, v in getattr(chi, "fit_times_", {}).items()}),
+        "options": json.dumps(options or {}, sort_keys=True) if method != "reference" else "",
     }
 
 
@@ -122,7 +124,7 @@ def run(args: argparse.Namespace) -> None:
         if new:
             w.writeheader()
         for p, m, s in tqdm(jobs, desc=f"shard {k}/{n}"):
-            w.writerow(run_one(p, m, s, args.held_out))
+            w.writerow(run_one(p, m, s, args.held_out, json.loads(args.options)))
             f.flush()
 
 
@@ -324,7 +326,41 @@ def _plot_controlled_efficiency(ax: Any, xs: np.ndarray) -> None:
                 f"{'/'.join(sorted(set(design)))})")
 
 
+_METHOD_ORDER = [*MAPPING_METHODS, "reference"]
+
+
+def summary(dirs: list[str]) -> str:
+    """A table of the learned methods' runs in ``dirs`` (one row per pair, method and options): min R²
+    [95 % bootstrap over seeds], the seeds whose every R² is ≥ 0.9, the dynamics score, and each seed's
+    min R² — for option studies, which write their runs to folders of their own (``--out``)."""
+    rows: dict[tuple[str, str, str, int], dict[str, str]] = {}  # the last row of a (pair, method, options, seed)
+    for d in dirs:
+        for p in sorted(Path(d).glob("runs_*.csv")) or [Path(d) / "results.csv"]:
+            with p.open() as f:
+                for r in csv.DictReader(f):
+                    rows[(r["pair"], r["method"], r.get("options") or "{}", int(r["seed"]))] = r
+    groups: dict[tuple[str, str, str], list[dict[str, str]]] = {}
+    for (pair, method, opts, _), r in rows.items():
+        groups.setdefault((pair, method, opts), []).append(r)
+    lines = ["| pair | method | options | seeds | min R² over state dims | seeds with every R² ≥ 0.9 | "
+             "dynamics score (0 best, 1 random) | fit s (median) | min R² per seed |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for (pair, method, opts), g in sorted(groups.items(), key=lambda kv: (PAIRS.index(kv[0][0]), _METHOD_ORDER.index(kv[0][1]), kv[0][2])):
+        g = sorted(g, key=lambda r: int(r["seed"]))
+        r2 = np.array([float(r["r2_min"]) if r["r2_min"] not in ("", "None") else math.nan for r in g])
+        dyn = np.array([float(r["dynamics_score"]) for r in g])
+        m, lo, hi = _ci(r2, np.random.default_rng(0))
+        dm, dlo, dhi = _ci(dyn, np.random.default_rng(0))
+        lines.append(f"| {PAIR_LABELS[pair]} | {METHOD_LABELS[method]} | `{opts}` | {len(g)} | "
+                     f"{m:.2f} [{lo:.2f}, {hi:.2f}] | {int((r2 >= 0.9).sum())}/{len(g)} | "
+                     f"{dm:.3f} [{dlo:.3f}, {dhi:.3f}] | {np.median([float(r['fit_seconds']) for r in g]):.1f} | "
+                     + ", ".join(f"{x:.2f}" for x in r2) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
+    global OUT
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--pairs", nargs="+", default=list(PAIRS), choices=PAIRS)
@@ -332,8 +368,18 @@ def main() -> None:
     ap.add_argument("--held-out", type=int, default=2000, help="held-out source samples assessed")
     ap.add_argument("--shard", default="0/1", help="k/n: run every n-th job starting at k")
     ap.add_argument("--aggregate", action="store_true", help="only aggregate the runs into tables and a figure")
+    ap.add_argument("--options", default="{}", help="JSON of options for the learners' fit_mapping, e.g. "
+                    "'{\"forward_loss\": \"huber\"}' (use with --out: the runs are keyed by pair, method and seed)")
+    ap.add_argument("--out", default=str(OUT), help="results folder (default results/mapping)")
+    ap.add_argument("--summary", nargs="+", metavar="DIR", help="print a table of the learned methods' runs in these "
+                    "folders (min R², seeds with every R² ≥ 0.9, dynamics score), one row per pair, method, options")
     args = ap.parse_args()
-    if args.aggregate:
+    OUT = Path(args.out)
+    if not isinstance(json.loads(args.options), dict):
+        raise SystemExit(f"--options must be a JSON object; got {args.options!r}")
+    if args.summary:
+        print(summary(args.summary), end="")
+    elif args.aggregate:
         aggregate(args)
     else:
         run(args)
