@@ -652,10 +652,9 @@ def _plot(table: list[dict[str, Any]], steps: dict[Any, Any]) -> None:
                    yerr=[[v[0] - v[1] if math.isfinite(v[1]) else 0 for v in vals],
                          [v[2] - v[0] if math.isfinite(v[2]) else 0 for v in vals]],
                    capsize=3, color=arm_colors[arm], label=ARM_LABELS[arm])
-        n = next((v[3] for k, v in steps.items() if k[0] == pair), 0)
         ax.set_xticks(x)
-        ax.set_xticklabels([_tick(idx, pair, m) for m in MODES])
-        ax.set_title(f"{PAIR_LABELS[pair]}: control steps ({n} seeds)")
+        ax.set_xticklabels([_tick(idx, pair, m) for m in MODES])  # each mode's seeds × sets
+        ax.set_title(f"{PAIR_LABELS[pair]}: mean control steps")
         ax.grid(axis="y", alpha=0.3)
         if j == 0:
             ax.set_ylabel("mean control steps (cap 3,000)")
