@@ -290,7 +290,7 @@ def _run_until(cmd: list[str], cwd: Path, env: dict[str, str], deadline: float |
 
 
 def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | None = None,
-        nice: int = 19, budget_min: float | None = None) -> dict[str, object]:
+        nice: int = 19, budget_min: float | None = None, widen: bool = True) -> dict[str, object]:
     work = _prepare(module, fresh)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
@@ -314,7 +314,8 @@ def run(module: str, *, fresh: bool, max_children: int, functions: list[str] | N
                    None if deadline is None else start + 0.7 * (deadline - start))
     first = _statuses(work)
     survivors = sorted(k for k, v in first.items() if v == "survived" and (not prefixes or k.startswith(tuple(prefixes))))
-    exit2 = mutmut("--mutmut-cli-widened", survivors, deadline) if survivors else 0
+    # (without it, a survivor may be a false one of a module fixture; see the docstring)
+    exit2 = mutmut("--mutmut-cli-widened", survivors, deadline) if survivors and widen else 0
     wall = time.perf_counter() - t0
     cpu1 = os.times()
     tree_cpu.__exit__()
@@ -360,6 +361,9 @@ def main(argv: list[str] | None = None) -> int:
                              "'TrLSPI._learn' 'transfer_predictions')")
     parser.add_argument("--max-children", type=int, default=1,
                         help="parallel mutants (default 1: the machine's 2 cores are shared)")
+    parser.add_argument("--no-widen", dest="widen", action="store_false",
+                        help="skip the second pass (the survivors against every test of their files): "
+                             "it runs each survivor's whole selection, the slow part on a loaded machine")
     parser.add_argument("--budget-min", type=float, default=None,
                         help="stop after this many minutes of wall time (unreached mutants stay 'not checked')")
     parser.add_argument("--nice", type=int, default=19, help="niceness of mutmut (default 19, the lowest priority)")
@@ -371,7 +375,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| module | tested | killed | timeout | killed/tested | statuses | wall | CPU |\n|---|---|---|---|---|---|---|---|")
     for m in modules:
         run(m, fresh=args.fresh, max_children=args.max_children, functions=args.functions, nice=args.nice,
-            budget_min=args.budget_min)
+            budget_min=args.budget_min, widen=args.widen)
     return 0
 
 

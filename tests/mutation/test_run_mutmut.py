@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 from pathlib import Path
 
 import pytest
@@ -93,3 +94,21 @@ def test_envs_build_dir_mirrors_the_package_with_envs_inside(tmp_path, monkeypat
     # other modules keep the linked package
     other = run_mutmut._prepare("agents/lspi", fresh=True)
     assert (other / "gym_transfer").is_symlink() and (other / "envs").is_symlink()
+
+
+@pytest.mark.parametrize(("argv", "passes"), [(["sb3"], ["--mutmut-cli", "--mutmut-cli-widened"]),
+                                              (["sb3", "--no-widen"], ["--mutmut-cli"])])
+def test_no_widen_skips_the_second_pass_only(tmp_path, monkeypatch, capsys, argv, passes):
+    # a survivor of the first pass goes to the widened pass unless --no-widen
+    calls = []
+    monkeypatch.setattr(run_mutmut, "_prepare", lambda module, fresh: tmp_path)
+    monkeypatch.setattr(run_mutmut, "_run_until", lambda cmd, cwd, env, deadline: calls.append(cmd) or 0)
+    monkeypatch.setattr(run_mutmut, "_statuses", lambda work: {
+        "gym_transfer.sb3.x__check_model__mutmut_1": "survived", "gym_transfer.sb3.x__check_model__mutmut_2": "killed"})
+    assert run_mutmut.main(argv) == 0
+    modes = [cmd[cmd.index(str(Path(run_mutmut.__file__).resolve())) + 1] for cmd in calls]
+    assert modes == passes
+    if len(calls) == 2:  # only the survivor is rerun
+        assert calls[1][-1:] == ["gym_transfer.sb3.x__check_model__mutmut_1"]
+    score = json.loads((tmp_path / "score.json").read_text())
+    assert (score["killed"], score["survived"]) == (1, ["gym_transfer.sb3.x__check_model__mutmut_1"])
