@@ -165,3 +165,150 @@ def test_more_pseudo_inputs_than_samples_and_a_constant_target():
     assert gp.pseudo_inputs_.shape == (1, 5, 1)  # M = min(M, N)
     assert gp.y_scale_.tolist() == [1.0]  # a constant target is not divided by 0
     np.testing.assert_allclose(gp.predict(np.array([[0.5], [3.0]])), 2.0, atol=1e-12)
+
+
+# ------------------------------------- session 4 (mutation testing of spgp.py)
+import re  # noqa: E402
+import warnings  # noqa: E402
+
+from gym_transfer.exceptions import ConvergenceWarning, NotFittedError  # noqa: E402
+
+
+def _exact(text):
+    return "^" + re.escape(text) + "$"
+
+
+@pytest.mark.parametrize(("make", "exc", "message"), [
+    (lambda: SparseGP().predict(np.zeros((1, 1))), NotFittedError,
+     "This SparseGP instance is not fitted yet. Call 'fit' first."),
+    (lambda: SparseGP(multi_output="x").fit(np.zeros((3, 1)), np.zeros(3)), ValueError,
+     "The 'multi_output' parameter of SparseGP must be one of 'shared', 'independent'. Got 'x' instead."),
+    (lambda: SparseGP(n_pseudo_inputs=0).fit(np.zeros((3, 1)), np.zeros(3)), ValueError,
+     "The 'n_pseudo_inputs' parameter of SparseGP must be an int >= 1. Got 0 instead."),
+    (lambda: SparseGP(max_iter=-1).fit(np.zeros((3, 1)), np.zeros(3)), ValueError,
+     "The 'max_iter' parameter of SparseGP must be an int >= 0. Got -1 instead."),
+    (lambda: SparseGP().fit(np.zeros(3), np.zeros(3)), ValueError,
+     "The 'X' parameter of SparseGP must be a 2-D array. Got 'an array of shape (3,)' instead."),
+    (lambda: SparseGP().fit(np.zeros((3, 1)), np.zeros((3, 1, 1))), ValueError,
+     "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (3, 1, 1)' instead."),
+    (lambda: SparseGP().fit(np.zeros((3, 1)), np.zeros((4, 2))), ValueError,
+     "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (4, 2)' instead."),
+    (lambda: SparseGP().fit(np.zeros((1, 1)), np.zeros(1)), ValueError,
+     "The 'X' parameter of SparseGP must be at least 2 samples. Got '1 samples' instead."),
+    (lambda: SparseGP(random_state="a").fit(np.zeros((3, 1)), np.zeros(3)), TypeError,
+     "The 'random_state' parameter of SparseGP must be None, a non-negative int or a numpy Generator. Got 'a' "
+     "instead."),
+    (lambda: SparseGP().fit(np.zeros((2, 1)), np.array([np.inf, 1.0])), ValueError,
+     "The 'Y' parameter of SparseGP must be finite (no NaN or inf). Got '1 non-finite values' instead."),
+    (lambda: SparseGP(n_pseudo_inputs=2, max_iter=0).fit(np.arange(4.0)[:, None], np.arange(4.0)).predict(
+        np.zeros((2, 3))), ValueError,
+     "The 'X' parameter of SparseGP.predict must be of width 1 as in fit. Got 'width 3' instead."),
+    (lambda: SparseGP(n_pseudo_inputs=2, max_iter=0).fit(np.arange(4.0)[:, None], np.arange(4.0)).predict(
+        np.array([[np.nan]])), ValueError,
+     "The 'X' parameter of SparseGP.predict must be finite (no NaN or inf). Got '1 non-finite values' instead."),
+])
+def test_spgp_errors_are_exact(make, exc, message):
+    with pytest.raises(exc, match=_exact(message)):
+        make()
+
+
+def test_convergence_is_reported_and_warned_exactly():
+    X = np.linspace(0, 1, 20)[:, None]
+    y = np.sin(6 * X[:, 0])
+    with pytest.warns(ConvergenceWarning) as rec:
+        capped = SparseGP(n_pseudo_inputs=3, max_iter=2, tol=1e-9, random_state=0).fit(X, y)
+    assert [str(w.message) for w in rec] == [
+        "SparseGP stopped after max_iter=2 L-BFGS iterations before the FITC likelihood converged (tol=1e-09); "
+        "increase max_iter for a tighter fit."]
+    assert (capped.n_iter_, capped.converged_) == (2, False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        done = SparseGP(n_pseudo_inputs=3, max_iter=500, tol=1e-3, random_state=0).fit(X, y)
+    assert done.converged_ is True and 0 < done.n_iter_ < 500
+    # the same fit with the iterations capped just below what it needed stops unconverged
+    with pytest.warns(ConvergenceWarning):
+        short = SparseGP(n_pseudo_inputs=3, max_iter=done.n_iter_ - 1, tol=1e-3, random_state=0).fit(X, y)
+    assert (short.n_iter_, short.converged_) == (done.n_iter_ - 1, False)
+    # the objective is the NLML of the final parameters, summed over outputs, in standardised units
+    ys = (y - y.mean()) / y.std()
+    ref = fitc_nlml(X, ys, done.pseudo_inputs_[0], done.lengthscales_[0], done.signal_variance_[0],
+                    done.noise_variance_[0], jitter=done.jitter_)
+    assert done.nlml_ == pytest.approx(ref, rel=1e-10)
+
+
+def test_lbfgs_gets_the_documented_settings(monkeypatch):
+    seen = {}
+    real = torch.optim.LBFGS
+
+    def spy(params, **kwargs):
+        seen.update(kwargs)
+        return real(params, **kwargs)
+
+    monkeypatch.setattr(torch.optim, "LBFGS", spy)
+    X = np.linspace(0, 1, 12)[:, None]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        SparseGP(n_pseudo_inputs=3, max_iter=7, tol=3e-5, random_state=0).fit(X, X[:, 0] ** 2)
+    # max_iter and tol are the user's; the evaluation cap and the rest are the module's choices
+    assert seen == {"lr": 1.0, "max_iter": 7, "max_eval": 11, "tolerance_grad": 1e-7, "tolerance_change": 3e-5,
+                    "history_size": 20, "line_search_fn": "strong_wolfe"}
+
+
+@pytest.mark.parametrize(("multi_output", "y_cols"), [("shared", 2), ("independent", 2), ("shared", 0)])
+def test_state_round_trip_predicts_the_same(multi_output, y_cols):
+    """_get_state / _from_state (what InterTaskMapping.save/load store): the rebuilt
+    SPGP has the same attributes and predicts the same mean and std, at random points."""
+    rng = np.random.default_rng(5)
+    X = rng.uniform(-1, 1, (30, 2))
+    Y = np.column_stack([np.sin(3 * X[:, 0]) + 4, X[:, 1] * 10])
+    Y = Y[:, 0] if y_cols == 0 else Y
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gp = SparseGP(n_pseudo_inputs=5, max_iter=3, multi_output=multi_output, tol=1e-4, random_state=1).fit(X, Y)
+    meta, arrays = gp._get_state()
+    back = SparseGP._from_state(meta, arrays)
+    assert back.get_params() == {**gp.get_params(), "random_state": None}
+    assert (back.n_iter_, back.converged_, back.jitter_) == (gp.n_iter_, gp.converged_, gp.jitter_)
+    for name in ("pseudo_inputs_", "lengthscales_", "signal_variance_", "noise_variance_", "X_train_", "Y_train_",
+                 "y_mean_", "y_scale_"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(gp, name), err_msg=name)
+    assert back.nlml_ == gp.nlml_
+    Xs = rng.uniform(-1.5, 1.5, (8, 2))
+    m, s = gp.predict(Xs, return_std=True)
+    mb, sb = back.predict(Xs, return_std=True)
+    assert mb.shape == m.shape == ((8,) if y_cols == 0 else (8, 2))
+    np.testing.assert_array_equal(mb, m)
+    np.testing.assert_array_equal(sb, s)
+
+
+@pytest.mark.parametrize("verbose", [0, 1])
+def test_verbose_shows_the_lbfgs_bar_to_the_iteration_count(verbose, monkeypatch):
+    import gym_transfer.mapping.spgp as spgp_module
+
+    bars = []
+
+    class Bar:
+        def __init__(self, **kwargs):
+            self.kwargs, self.n, self.postfix, self.closed = kwargs, 0, None, False
+            bars.append(self)
+
+        def update(self, k):
+            self.n += k
+
+        def set_postfix_str(self, text, refresh=True):
+            self.postfix = text
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(spgp_module, "tqdm", Bar)
+    X = np.linspace(0, 1, 12)[:, None]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gp = SparseGP(n_pseudo_inputs=3, max_iter=4, random_state=0, verbose=verbose).fit(X, np.sin(5 * X[:, 0]))
+    [bar] = bars
+    assert bar.kwargs == {"total": 4, "desc": "SPGP (L-BFGS)", "disable": verbose == 0, "leave": False}
+    assert bar.n == gp.n_iter_ and 0 < gp.n_iter_ <= 4 and bar.closed
+    # the last evaluated objective, per point (NLML / (N · outputs)), to 4 significant digits
+    value = float(bar.postfix.removeprefix("NLML/point "))
+    assert bar.postfix == f"NLML/point {value:.4g}" and abs(value - gp.nlml_ / 12) < 0.05 * abs(gp.nlml_ / 12)
