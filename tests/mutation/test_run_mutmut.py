@@ -112,3 +112,46 @@ def test_no_widen_skips_the_second_pass_only(tmp_path, monkeypatch, capsys, argv
         assert calls[1][-1:] == ["gym_transfer.sb3.x__check_model__mutmut_1"]
     score = json.loads((tmp_path / "score.json").read_text())
     assert (score["killed"], score["survived"]) == (1, ["gym_transfer.sb3.x__check_model__mutmut_1"])
+
+
+def _load_plant():
+    spec = importlib.util.spec_from_file_location("plant", Path(__file__).with_name("plant.py"))
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_plant_applies_mutmuts_dedented_hunk_at_the_methods_indentation():
+    plant = _load_plant()
+    source = (
+        "class A:\n"
+        "    def f(self, x):\n"
+        "        \"\"\"Doc.\n"
+        "\n"
+        "        More.\n"
+        "        \"\"\"\n"
+        "        if x > 0:\n"
+        "            return 1\n"
+        "        return 2\n"
+        "\n"
+        "    def g(self, x):\n"
+        "        if x > 0:\n"
+        "            return 3\n"
+    )
+    # what `mutmut show` prints for a mutant of A.f: the method dedented, its docstring not
+    diff = (
+        "--- m.py\n+++ m.py\n@@ -3,6 +3,6 @@\n"
+        "         More.\n"
+        "         \"\"\"\n"
+        "-    if x > 0:\n"
+        "+    if x >= 0:\n"
+        "         return 1\n"
+        "     return 2\n"
+    )
+    got = plant.apply_hunk(source, diff)
+    assert got == source.replace("        if x > 0:\n            return 1", "        if x >= 0:\n            return 1")
+    assert "    def g(self, x):\n        if x > 0:" in got  # the other method untouched
+    # a hunk whose old lines occur twice, or not at all, is not applied
+    assert plant.apply_hunk(source, "--- m.py\n+++ m.py\n@@ -1 +1 @@\n-    if x > 0:\n+    if x < 0:\n") is None
+    assert plant.apply_hunk(source, "--- m.py\n+++ m.py\n@@ -1 +1 @@\n-    if y:\n+    if not y:\n") is None
