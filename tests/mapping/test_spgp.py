@@ -281,8 +281,8 @@ def test_state_round_trip_predicts_the_same(multi_output, y_cols):
     np.testing.assert_array_equal(sb, s)
 
 
-@pytest.mark.parametrize("verbose", [0, 1])
-def test_verbose_shows_the_lbfgs_bar_to_the_iteration_count(verbose, monkeypatch):
+@pytest.mark.parametrize(("verbose", "n_outputs"), [(0, 1), (1, 1), (1, 2)])
+def test_verbose_shows_the_lbfgs_bar_to_the_iteration_count(verbose, n_outputs, monkeypatch):
     import gym_transfer.mapping.spgp as spgp_module
 
     bars = []
@@ -305,10 +305,26 @@ def test_verbose_shows_the_lbfgs_bar_to_the_iteration_count(verbose, monkeypatch
     X = np.linspace(0, 1, 12)[:, None]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        gp = SparseGP(n_pseudo_inputs=3, max_iter=4, random_state=0, verbose=verbose).fit(X, np.sin(5 * X[:, 0]))
+        Y = np.column_stack([np.sin(5 * X[:, 0]), X[:, 0]])[:, :n_outputs]
+        gp = SparseGP(n_pseudo_inputs=3, max_iter=4, random_state=0, verbose=verbose).fit(X, Y)
     [bar] = bars
     assert bar.kwargs == {"total": 4, "desc": "SPGP (L-BFGS)", "disable": verbose == 0, "leave": False}
     assert bar.n == gp.n_iter_ and 0 < gp.n_iter_ <= 4 and bar.closed
     # the last evaluated objective, per point (NLML / (N · outputs)), to 4 significant digits
     value = float(bar.postfix.removeprefix("NLML/point "))
-    assert bar.postfix == f"NLML/point {value:.4g}" and abs(value - gp.nlml_ / 12) < 0.05 * abs(gp.nlml_ / 12)
+    per_point = gp.nlml_ / (12 * n_outputs)
+    assert bar.postfix == f"NLML/point {value:.4g}" and abs(value - per_point) < 0.05 * abs(per_point)
+
+
+def test_jitter_is_relative_to_the_scale_and_capped():
+    from gym_transfer.mapping.spgp import _cholesky_jitter
+
+    bad = torch.tensor([[[1.0, 1.0], [1.0, 1.0]]], dtype=torch.float64) - 0.015 * torch.eye(2)
+    one = torch.ones(1, dtype=torch.float64)
+    assert _cholesky_jitter(bad, one, 1e-6)[1] == pytest.approx(1e-1)  # 0.01 · 1 < 0.015 < 0.1 · 1
+    assert _cholesky_jitter(bad, 2 * one, 1e-6)[1] == pytest.approx(1e-2)  # 0.01 · 2 > 0.015
+    hopeless = torch.tensor([[[1.0, 1.0], [1.0, 1.0]]], dtype=torch.float64) - 0.5 * torch.eye(2)
+    with pytest.raises(np.linalg.LinAlgError, match=_exact(
+            "SparseGP: K_MM is not positive definite even with jitter 0.1; the pseudo-inputs have collapsed "
+            "(try fewer n_pseudo_inputs).")):
+        _cholesky_jitter(hopeless, one, 1e-6)
