@@ -334,7 +334,7 @@ def summary(dirs: list[str]) -> str:
     [95 % bootstrap over seeds], the seeds whose every R² is ≥ 0.9, the dynamics score, and each seed's
     min R² — for option studies, which write their runs to folders of their own (``--out``)."""
     rows: dict[tuple[str, str, str, int], dict[str, str]] = {}  # the last row of a (pair, method, options, seed)
-    for d in dirs:
+    for d in (d for d in dirs if Path(d).is_dir()):  # a shell glob may name files too
         for p in sorted(Path(d).glob("runs_*.csv")) or [Path(d) / "results.csv"]:
             with p.open() as f:
                 for r in csv.DictReader(f):
@@ -343,9 +343,9 @@ def summary(dirs: list[str]) -> str:
     for (pair, method, opts, _), r in rows.items():
         groups.setdefault((pair, method, opts), []).append(r)
     lines = ["| pair | method | options | seeds | min R² over state dims | seeds with every R² ≥ 0.9 | "
-             "dynamics score (0 best, 1 random) | fit s (median) | min R² per seed |",
+             "dynamics score (0 best, 1 random): mean [95 %]; median | fit s (median) | min R² per seed |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for (pair, method, opts), g in sorted(groups.items(), key=lambda kv: (PAIRS.index(kv[0][0]), _METHOD_ORDER.index(kv[0][1]), kv[0][2])):
+    for (pair, method, opts), g in sorted(groups.items(), key=lambda kv: (PAIRS.index(kv[0][0]), _METHOD_ORDER.index(kv[0][1]), kv[0][2] != "{}", kv[0][2])):
         g = sorted(g, key=lambda r: int(r["seed"]))
         r2 = np.array([float(r["r2_min"]) if r["r2_min"] not in ("", "None") else math.nan for r in g])
         dyn = np.array([float(r["dynamics_score"]) for r in g])
@@ -353,7 +353,8 @@ def summary(dirs: list[str]) -> str:
         dm, dlo, dhi = _ci(dyn, np.random.default_rng(0))
         lines.append(f"| {PAIR_LABELS[pair]} | {METHOD_LABELS[method]} | `{opts}` | {len(g)} | "
                      f"{m:.2f} [{lo:.2f}, {hi:.2f}] | {int((r2 >= 0.9).sum())}/{len(g)} | "
-                     f"{dm:.3f} [{dlo:.3f}, {dhi:.3f}] | {np.median([float(r['fit_seconds']) for r in g]):.1f} | "
+                     f"{dm:.3f} [{dlo:.3f}, {dhi:.3f}]; {np.median(dyn):.3f} | "
+                     f"{np.median([float(r['fit_seconds']) for r in g]):.1f} | "
                      + ", ".join(f"{x:.2f}" for x in r2) + " |")
     return "\n".join(lines) + "\n"
 

@@ -12,7 +12,15 @@ state units of each task; nothing here reads the target's true dynamics):
 
 1. **Forward model of the target** — f̂_t: a ridge regression of the standardised state
    change ``s' − s`` on cubic polynomial features of ``s``, one per target action,
-   closed form, fit on the target samples only (:func:`fit_forward_model`).
+   closed form, fit on the target samples only (:func:`fit_forward_model`). Beyond the
+   default, ``forward_model="fourier"`` regresses on seeded random Fourier features
+   (Rahimi & Recht 2007) instead, and ``forward_loss="huber"`` fits it by iteratively
+   reweighted least squares with Huber's weights, so that rare non-smooth transitions
+   (3-D Mountain Car's wall hits and speed clips: 4 % of uniform samples, most of the
+   variance of the velocity change) do not bend the fit everywhere else; with
+   ``trim_outliers`` such transitions are left out altogether, in both tasks: those
+   that each task's own robust model of its steps misses by more than that many robust
+   standard deviations (:func:`step_inliers`).
 2. **Candidates** — an affine map read off an entropic Gromov–Wasserstein coupling of the
    two state clouds (:func:`~gym_transfer.mapping.gromov_wasserstein.gw_affine_map`)
    composed with every signed permutation of the source axes (GW fixes the map up to the
@@ -88,6 +96,8 @@ __all__ = [
     "DynamicsConsistentMapping",
     "ForwardModel",
     "fit_forward_model",
+    "fourier_features",
+    "step_inliers",
     "poly_features",
     "signed_permutations",
     "signed_assignments",
@@ -137,10 +147,32 @@ def poly_features(Z: torch.Tensor, degree: int = 3) -> torch.Tensor:
     return torch.cat(parts, dim=-1)
 
 
-class ForwardModel:
-    """f̂_t: standardised state change per target action, from cubic features.
+def fourier_features(Z: torch.Tensor, omega: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
+    """Random Fourier features ``[1, z, cos(z Ω + β)]`` (Rahimi & Recht 2007), with the linear terms.
 
-    ``Δ̂_b(z) = poly_features(z) @ weights[b]`` predicts ``(z' − z) / delta_scale``.
+    Parameters
+    ----------
+    Z : tensor of shape (..., n, d)
+    omega : tensor of shape (d, n_fourier)
+        Frequencies (``N(0, 1/ℓ²)`` draws for a Gaussian kernel of length-scale ℓ).
+    phase : tensor of shape (n_fourier,)
+        Phases (uniform on [0, 2π)).
+
+    Returns
+    -------
+    tensor of shape (..., n, 1 + d + n_fourier)
+        Unscaled cosines (each of variance ½), so a ridge per feature acts on them as on
+        the polynomial features.
+    """
+    return torch.cat([torch.ones_like(Z[..., :1]), Z, torch.cos(Z @ omega + phase)], dim=-1)
+
+
+class ForwardModel:
+    """f̂_t: standardised state change per target action, from cubic (or Fourier) features.
+
+    ``Δ̂_b(z) = features(z) @ weights[b]`` predicts ``(z' − z) / delta_scale``; the
+    features are :func:`poly_features` of ``degree``, or :func:`fourier_features` when
+    ``omega`` is given.
 
     Parameters
     ----------
@@ -148,24 +180,39 @@ class ForwardModel:
     delta_scale : ndarray of shape (d,)
         Std of the standardised state change over the target samples (the residual unit).
     degree : int
+    omega : ndarray of shape (d, n_fourier), optional
+    phase : ndarray of shape (n_fourier,), optional
+        Given with ``omega``.
     """
 
-    def __init__(self, weights: np.ndarray, delta_scale: np.ndarray, degree: int) -> None:
+    def __init__(self, weights: np.ndarray, delta_scale: np.ndarray, degree: int,
+                 omega: np.ndarray | None = None, phase: np.ndarray | None = None) -> None:
         self.weights = weights
         self.delta_scale = delta_scale
         self.degree = degree
+        self.omega = None if omega is None else torch.as_tensor(omega, dtype=_DTYPE)
+        self.phase = None if phase is None else torch.as_tensor(phase, dtype=_DTYPE)
+
+    def features(self, Z: torch.Tensor) -> torch.Tensor:
+        """The regression features of states, tensor (..., n, d) → (..., n, n_features) (differentiable)."""
+        if self.omega is None:
+            return poly_features(Z, self.degree)
+        assert self.phase is not None
+        return fourier_features(Z, self.omega, self.phase)
 
     def predict(self, Z: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Predicted next standardised states, ndarray (n, d) and (n,) int → (n, d)."""
-        Phi = poly_features(torch.as_tensor(Z, dtype=_DTYPE), self.degree).numpy()
+        Phi = self.features(torch.as_tensor(Z, dtype=_DTYPE)).numpy()
         W = self.weights[np.asarray(actions, dtype=np.int64)]  # (n, k, d)
         return Z + np.einsum("nk,nkd->nd", Phi, W) * self.delta_scale  # type: ignore[no-any-return]
 
 
 def fit_forward_model(
-    Z: np.ndarray, actions: np.ndarray, Z_next: np.ndarray, n_actions: int, *, degree: int = 3, ridge: float = 1e-3
+    Z: np.ndarray, actions: np.ndarray, Z_next: np.ndarray, n_actions: int, *, degree: int = 3, ridge: float = 1e-3,
+    omega: np.ndarray | None = None, phase: np.ndarray | None = None, loss: str = "squared",
+    huber_c: float = 1.345, max_iter: int = 20, tol: float = 1e-6,
 ) -> ForwardModel:
-    """Closed-form ridge regression of the state change on polynomial features, per action.
+    """Closed-form ridge regression of the state change on polynomial (or Fourier) features, per action.
 
     Parameters
     ----------
@@ -176,6 +223,15 @@ def fit_forward_model(
     degree : int, default=3
     ridge : float, default=1e-3
         Times the number of samples of an action, on the diagonal (not on the constant).
+    omega, phase : ndarray of shape (d, n_fourier) and (n_fourier,), optional
+        Random Fourier features (:func:`fourier_features`) in place of the polynomial ones.
+    loss : {"squared", "huber"}, default="squared"
+        ``"huber"``: iteratively reweighted ridge regressions (per action and state
+        dimension) with Huber's weights ``min(1, huber_c / |r / σ̂|)``, σ̂ the residuals'
+        MAD × 1.4826, from the squared-loss fit; at most ``max_iter`` reweightings, until no
+        weight changes by more than ``tol``.
+    huber_c, max_iter, tol : float, int, float
+        Of the ``"huber"`` fit (1.345: 95 % efficiency under Gaussian noise).
 
     Returns
     -------
@@ -189,7 +245,8 @@ def fit_forward_model(
     delta = Z_next - Z
     scale = delta.std(axis=0)
     scale = np.where(scale > 1e-9, scale, 1.0)
-    Phi = poly_features(torch.as_tensor(Z, dtype=_DTYPE), degree).numpy()
+    fm = ForwardModel(np.zeros((0,)), scale, degree, omega, phase)
+    Phi = fm.features(torch.as_tensor(Z, dtype=_DTYPE)).numpy()
     k = Phi.shape[1]
     W = np.zeros((n_actions, k, Z.shape[1]))
     reg = np.eye(k)
@@ -201,9 +258,65 @@ def fit_forward_model(
                 f"fit_forward_model: the target samples contain no transition with action {b}; every target action "
                 "needs samples to model its dynamics."
             )
-        P = Phi[m]
-        W[b] = np.linalg.solve(P.T @ P + ridge * m.sum() * reg, P.T @ (delta[m] / scale))
-    return ForwardModel(W, scale, degree)
+        P, Y = Phi[m], delta[m] / scale
+        W[b] = np.linalg.solve(P.T @ P + ridge * m.sum() * reg, P.T @ Y)
+        if loss == "huber":
+            W[b] = _huber_ridge(P, Y, W[b], ridge * m.sum() * reg, huber_c, max_iter, tol)
+    fm.weights = W
+    return fm
+
+
+def step_inliers(Z: np.ndarray, actions: np.ndarray, Z_next: np.ndarray, n_actions: int, threshold: float, *,
+                 degree: int = 3, ridge: float = 1e-3) -> np.ndarray:
+    """The transitions a robust model of the task's own steps explains, as a boolean mask.
+
+    A Huber cubic (:func:`fit_forward_model` with ``loss="huber"``) is fit to the task's
+    samples; a transition is an outlier when, in some state dimension, its residual
+    exceeds ``threshold`` robust standard deviations (MAD × 1.4826, per action and
+    dimension): a wall hit or a clipped speed, where the step is not a smooth function of
+    the state.
+
+    Parameters
+    ----------
+    Z, Z_next : ndarray of shape (n, d)
+        Standardised states and successors.
+    actions : ndarray of shape (n,), int
+    n_actions : int
+    threshold : float
+    degree, ridge
+        Of the robust model.
+
+    Returns
+    -------
+    ndarray of shape (n,), bool
+    """
+    fm = fit_forward_model(Z, actions, Z_next, n_actions, degree=degree, ridge=ridge, loss="huber")
+    r = (Z_next - fm.predict(Z, actions)) / fm.delta_scale
+    keep = np.ones(len(Z), dtype=bool)
+    for b in range(n_actions):
+        m = actions == b
+        rb = r[m]
+        sigma = 1.4826 * np.median(np.abs(rb - np.median(rb, axis=0)), axis=0)
+        keep[m] = (np.abs(rb - np.median(rb, axis=0)) <= threshold * np.maximum(sigma, 1e-12)).all(axis=1)
+    return keep
+
+
+def _huber_ridge(P: np.ndarray, Y: np.ndarray, W: np.ndarray, R: np.ndarray, c: float, max_iter: int,
+                 tol: float) -> np.ndarray:
+    """IRLS for Huber's loss, every output column at once: P (n, k), Y and its start W (n, d), (k, d)."""
+    w_old = np.ones_like(Y)
+    for _ in range(max_iter):
+        r = Y - P @ W
+        sigma = 1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0)  # (d,)
+        u = np.abs(r) / np.maximum(sigma, 1e-12)
+        w = np.minimum(1.0, c / np.maximum(u, 1e-12))
+        # (d, k, k) weighted normal equations, one per output column
+        A = np.einsum("nk,nd,nl->dkl", P, w, P) + R[None]
+        W = np.linalg.solve(A, np.einsum("nk,nd->dk", P, w * Y)[..., None])[..., 0].T
+        if np.abs(w - w_old).max() <= tol:
+            break
+        w_old = w
+    return W
 
 
 def signed_permutations(d: int) -> np.ndarray:
@@ -343,6 +456,22 @@ class DynamicsConsistentMapping(HandCodedMapping):
         Polynomial degree of the forward model f̂_t.
     ridge : float, default=1e-3
         Ridge of f̂_t.
+    forward_model : {"polynomial", "fourier"}, default="polynomial"
+        Features of f̂_t: polynomials of ``degree`` (the default), or, beyond it,
+        ``n_fourier`` seeded random Fourier features of a Gaussian kernel of length-scale
+        ``fourier_lengthscale`` plus the linear terms (:func:`fourier_features`).
+    n_fourier : int, default=200
+        Random Fourier features (``forward_model="fourier"`` only).
+    fourier_lengthscale : float, default=1.0
+        Their kernel's length-scale, in standardised target state units.
+    forward_loss : {"squared", "huber"}, default="squared"
+        Loss of f̂_t's regression: least squares (the default) or, beyond it, Huber's
+        (iteratively reweighted; see :func:`fit_forward_model`).
+    trim_outliers : float, default=0.0
+        0 (the default): every transition is used. Else, beyond it, transitions that their
+        own task's robust step model misses by more than this many robust standard
+        deviations (:func:`step_inliers`) are left out of f̂_t's fit (target) and of the
+        training batch (source).
     n_train : int, default=1000
         Source transitions used for training (a seeded subsample when there are more).
     screen_steps : int, default=5
@@ -377,6 +506,11 @@ class DynamicsConsistentMapping(HandCodedMapping):
         Screening loss of every candidate.
     forward_model_ : ForwardModel
         f̂_t (standardised units of the target).
+    n_trimmed_ : (int, int)
+        Source and target transitions left out by ``trim_outliers`` ((0, 0) without).
+    n_train_ : int
+        Source transitions in the training batch (``n_train`` or fewer: the source's own
+        outliers left out with ``trim_outliers``).
     fit_times_ : dict of str to float
     source_, target_ : Transitions
 
@@ -408,6 +542,11 @@ class DynamicsConsistentMapping(HandCodedMapping):
         sinkhorn_iter: int = 20,
         degree: int = 3,
         ridge: float = 1e-3,
+        forward_model: str = "polynomial",
+        n_fourier: int = 200,
+        fourier_lengthscale: float = 1.0,
+        forward_loss: str = "squared",
+        trim_outliers: float = 0.0,
         n_train: int = 1000,
         screen_steps: int = 5,
         screen_batch: int = 128,
@@ -433,6 +572,11 @@ class DynamicsConsistentMapping(HandCodedMapping):
         self.sinkhorn_iter = sinkhorn_iter
         self.degree = degree
         self.ridge = ridge
+        self.forward_model = forward_model
+        self.n_fourier = n_fourier
+        self.fourier_lengthscale = fourier_lengthscale
+        self.forward_loss = forward_loss
+        self.trim_outliers = trim_outliers
         self.n_train = n_train
         self.screen_steps = screen_steps
         self.screen_batch = screen_batch
@@ -448,16 +592,20 @@ class DynamicsConsistentMapping(HandCodedMapping):
         owner = "DynamicsConsistentMapping"
         check_positive_int(self.screen_steps, "screen_steps", owner, minimum=0)
         check_positive_int(self.screen_batch, "screen_batch", owner, minimum=2)
-        for p in ("n_restarts", "max_candidates", "sinkhorn_batch", "sinkhorn_iter", "degree"):
+        for p in ("n_restarts", "max_candidates", "sinkhorn_batch", "sinkhorn_iter", "degree", "n_fourier"):
             check_positive_int(getattr(self, p), p, owner)
+        if self.forward_model not in ("polynomial", "fourier"):
+            raise param_error("forward_model", owner, "one of 'polynomial', 'fourier'", self.forward_model)
+        if self.forward_loss not in ("squared", "huber"):
+            raise param_error("forward_loss", owner, "one of 'squared', 'huber'", self.forward_loss)
         check_positive_int(self.n_train, "n_train", owner, minimum=2)
         check_positive_int(self.gw_subsample, "gw_subsample", owner, minimum=2)
         check_positive_int(self.n_steps, "n_steps", owner, minimum=0)
         check_positive_int(self.polish_iter, "polish_iter", owner, minimum=0)
-        for p in ("learning_rate", "sinkhorn_epsilon", "ridge"):
+        for p in ("learning_rate", "sinkhorn_epsilon", "ridge", "fourier_lengthscale"):
             check_in_range(getattr(self, p), p, owner, 0.0, math.inf, low_closed=False, high_closed=False)
         for p in ("w_dynamics", "w_support", "w_centre", "w_sinkhorn", "w_moments", "w_cycle", "perturbation",
-                  "support_margin"):
+                  "support_margin", "trim_outliers"):
             check_in_range(getattr(self, p), p, owner, 0.0, math.inf, high_closed=False)
 
     def _check_fitted(self, method: str) -> None:
@@ -503,11 +651,24 @@ class DynamicsConsistentMapping(HandCodedMapping):
         s_sc = Standardizer.fit(np.vstack([source.obs, source.next_obs]))
         t_sc = Standardizer.fit(np.vstack([target.obs, target.next_obs]))
         Zt, Zt_next = t_sc.transform(target.obs), t_sc.transform(target.next_obs)
-        fm = fit_forward_model(Zt, target.actions, Zt_next, n_at, degree=int(self.degree), ridge=float(self.ridge))
+        omega = phase = None
+        if self.forward_model == "fourier":  # seeded frequencies of a Gaussian kernel (the default draws nothing)
+            omega = rng.standard_normal((d_t, int(self.n_fourier))) / float(self.fourier_lengthscale)
+            phase = rng.uniform(0.0, 2 * math.pi, size=int(self.n_fourier))
+        trim = float(self.trim_outliers)
+        n_trimmed = (0, 0)
+        keep_t = step_inliers(Zt, target.actions, Zt_next, n_at, trim) if trim > 0 else np.ones(len(Zt), bool)
+        fm = fit_forward_model(Zt[keep_t], target.actions[keep_t], Zt_next[keep_t], n_at, degree=int(self.degree),
+                               ridge=float(self.ridge), omega=omega, phase=phase, loss=str(self.forward_loss))
         times["forward_model"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         idx = np.sort(rng.choice(len(source), size=min(int(self.n_train), len(source)), replace=False))
+        if trim > 0:  # the source's own outliers out of the batch (the same draws as untrimmed)
+            keep_s = step_inliers(s_sc.transform(source.obs), source.actions, s_sc.transform(source.next_obs),
+                                  n_as, trim)
+            idx = idx[keep_s[idx]]
+            n_trimmed = (int((~keep_s).sum()), int((~keep_t).sum()))
         Zs, Zs_next = s_sc.transform(source.obs[idx]), s_sc.transform(source.next_obs[idx])
         a_s = source.actions[idx]
         W0, b0, _ = gw_affine_map(s_sc.transform(source.obs), Zt, rng, n_subsample=int(self.gw_subsample))
@@ -604,6 +765,8 @@ class DynamicsConsistentMapping(HandCodedMapping):
         self.loss_terms_ = {k: float(v[best]) for k, v in terms.items()}
         self.screen_losses_ = scores
         self.forward_model_ = fm
+        self.n_trimmed_ = n_trimmed
+        self.n_train_ = int(idx.size)
         self.source_scaler_, self.target_scaler_ = s_sc, t_sc
         self.fit_times_ = times
 
@@ -674,6 +837,7 @@ class _Batch:
         self.W = torch.as_tensor(fm.weights, dtype=_DTYPE)  # (n_at, k, d_t)
         self.dscale = torch.as_tensor(fm.delta_scale, dtype=_DTYPE)
         self.degree = fm.degree
+        self.features = fm.features
         self.n_as, self.n_at = n_as, n_at
         self.mu_t = self.zt.mean(0)
         self.cov_t = torch.cov(self.zt.T).reshape(Zt.shape[1], Zt.shape[1])
@@ -712,7 +876,7 @@ class _Batch:
         """
         zt = self.mapped(A, c)  # (R, n, d_t)
         mapped = (self.dz @ A.transpose(1, 2)) / self.dscale  # (R, n, d_t)
-        Phi = poly_features(zt, self.degree)  # (R, n, k)
+        Phi = self.features(zt)  # (R, n, k)
         pred = torch.einsum("rnk,bkd->rnbd", Phi, self.W)  # (R, n, n_at, d_t)
         res = ((mapped[:, :, None, :] - pred) ** 2).mean(-1)
         if P is None:
@@ -834,7 +998,7 @@ class _Batch:
         Wsel = self.W[H[:, self.a]]  # (K, n, n_feat, T)
 
         def pred_fn(x: torch.Tensor) -> torch.Tensor:
-            return torch.einsum("Knf,Knfd->Knd", poly_features(x, self.degree), Wsel)
+            return torch.einsum("Knf,Knfd->Knd", self.features(x), Wsel)
 
         pred = pred_fn(zt)
         ms = (dz @ A.transpose(1, 2)) / self.dscale
