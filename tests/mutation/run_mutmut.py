@@ -35,6 +35,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
+#: Cross-cutting test files (each under 7 s) that check several modules' loaders, input
+#: errors and warnings; a module's own files do not repeat those checks, so without them
+#: their mutants were false survivors.
+_LOADERS = "tests/test_strict_loaders.py"
+_INVALID = "tests/test_invalid_input.py"
+_WARNINGS = "tests/test_warnings.py"
 #: The selection of every envs/ module: tests/envs without its timing benchmark.
 _ENV_TESTS = ["tests/envs", "-k", "not bench_envs_quick_runs"]
 
@@ -43,24 +49,27 @@ _ENV_TESTS = ["tests/envs", "-k", "not bench_envs_quick_runs"]
 #: (not slow ones).
 MODULES: dict[str, list[str]] = {
     "agents/trlspi": ["tests/agents/test_trlspi.py", "tests/agents/test_trlspi_variants.py",
-                      "tests/agents/test_trlspi_wiring.py"],
+                      "tests/agents/test_trlspi_wiring.py", _WARNINGS, "tests/mapping/test_posterior.py"],
     "mapping/inter_task": ["tests/mapping/test_inter_task.py", "tests/mapping/test_inter_task_wiring.py",
-                           "tests/mapping/test_variants.py"],
-    "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py"],
+                           "tests/mapping/test_variants.py", _LOADERS, _INVALID, _WARNINGS,
+                           "tests/mapping/test_estimator_conventions.py", "tests/mapping/test_posterior.py"],
+    "mapping/transfer": ["tests/mapping/test_transfer.py", "tests/mapping/test_variants.py", _WARNINGS,
+                         "tests/mapping/test_posterior.py"],
     # (the example, benchmark and docstring tests left out: 12 s of the file's 15, and
     # they test other modules; session 1's "-k transfer" also left out every prefill test)
-    "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "tests/test_sb3_prefill_room.py",
-            "-k", "not example_runs and not benchmark_smoke and not docstring_examples"],
+    "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "tests/test_sb3_prefill_room.py", _INVALID,
+            _WARNINGS, "-k", "not example_runs and not benchmark_smoke and not docstring_examples"],
     "mapping/similarity": ["tests/mapping/test_similarity.py", "tests/mapping/test_variants.py"],
     "mapping/sparse_coding": ["tests/mapping/test_sparse_coding.py", "tests/mapping/test_inter_task_wiring.py"],
-    "mapping/spgp": ["tests/mapping/test_spgp.py", "tests/mapping/test_inter_task_wiring.py"],
+    "mapping/spgp": ["tests/mapping/test_spgp.py", "tests/mapping/test_inter_task_wiring.py", _LOADERS, _WARNINGS,
+                     "tests/mapping/test_estimator_conventions.py", "tests/test_exceptions.py"],
     "mapping/projection": ["tests/mapping/test_sparse_coding.py", "tests/mapping/test_inter_task_wiring.py"],
     "agents/lstdq": ["tests/agents/test_lstdq.py", "tests/agents/test_lspi.py"],
-    "agents/lspi": ["tests/agents/test_lspi.py"],
-    "agents/sarsa": ["tests/agents/test_sarsa.py", "tests/agents/test_sarsa_logic.py"],
+    "agents/lspi": ["tests/agents/test_lspi.py", _LOADERS, _INVALID, _WARNINGS],
+    "agents/sarsa": ["tests/agents/test_sarsa.py", "tests/agents/test_sarsa_logic.py", _LOADERS, _INVALID],
     "agents/basis": ["tests/agents/test_basis.py", "tests/agents/test_basis_round_trip.py"],
     "agents/evaluation": ["tests/agents/test_evaluation.py"],
-    "transitions": ["tests/test_transitions.py"],
+    "transitions": ["tests/test_transitions.py", _LOADERS, _INVALID, _WARNINGS],
     "experiments/records": ["tests/experiments/test_records.py", "tests/experiments/test_report_synthetic.py",
                             "tests/experiments/test_sweep_resume_false.py"],
     # the top-level envs/ package, installed as gym_transfer.envs (see _prepare): every env
