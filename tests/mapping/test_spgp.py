@@ -328,3 +328,44 @@ def test_jitter_is_relative_to_the_scale_and_capped():
             "SparseGP: K_MM is not positive definite even with jitter 0.1; the pseudo-inputs have collapsed "
             "(try fewer n_pseudo_inputs).")):
         _cholesky_jitter(hopeless, one, 1e-6)
+
+
+def test_fitc_nlml_adds_no_jitter_by_default():
+    # (mutmut: the default jitter 0.0 -> 1.0 survived: the dense test passed jitter=0.0)
+    rng = np.random.default_rng(0)
+    X, y = rng.standard_normal((30, 2)), rng.standard_normal(30)
+    Xbar, ls = rng.standard_normal((6, 2)), np.array([0.7, 1.3])
+    assert fitc_nlml(X, y, Xbar, ls, 1.5, 0.2) == fitc_nlml(X, y, Xbar, ls, 1.5, 0.2, jitter=0.0)
+    assert fitc_nlml(X, y, Xbar, ls, 1.5, 0.2) != fitc_nlml(X, y, Xbar, ls, 1.5, 0.2, jitter=1e-3)
+
+
+def test_predict_refuses_a_1d_input_exactly():
+    gp = SparseGP(n_pseudo_inputs=2, max_iter=0).fit(np.arange(4.0)[:, None], np.arange(4.0))
+    with pytest.raises(ValueError, match=_exact(
+            "The 'X' parameter of SparseGP.predict must be a 2-D array. Got 'an array of shape (2,)' instead.")):
+        gp.predict(np.zeros(2))
+
+
+def test_state_round_trip_keeps_convergence_and_the_device():
+    # (mutmut: `converged` saved or restored as False, the device not given to the rebuilt
+    # SPGP, and device_ None survived: the round trip was of an unconverged fit on "cpu")
+    X = np.linspace(0, 1, 20)[:, None]
+    gp = SparseGP(n_pseudo_inputs=3, max_iter=500, tol=1e-3, random_state=0).fit(X, np.sin(6 * X[:, 0]))
+    assert gp.converged_ is True
+    back = SparseGP._from_state(*gp._get_state())
+    assert back.converged_ is True and back.n_iter_ == gp.n_iter_
+    other = SparseGP._from_state(*gp._get_state(), device="cpu:0")
+    assert other.device == "cpu:0" and other.device_ == torch.device("cpu:0")
+    np.testing.assert_array_equal(other.predict(X), gp.predict(X))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_state_round_trip_onto_cuda():
+    # the tensors of the rebuilt SPGP are on its device (on a CPU-only machine every
+    # device=None reads as the CPU, so only this test tells them apart)
+    X = np.linspace(0, 1, 20)[:, None]
+    gp = SparseGP(n_pseudo_inputs=3, max_iter=0, random_state=0).fit(X, np.sin(6 * X[:, 0]))
+    back = SparseGP._from_state(*gp._get_state(), device="cuda")
+    assert back._X.device.type == back._Y.device.type == "cuda"
+    assert {p.device.type for p in back._params.values()} == {"cuda"}
+    np.testing.assert_allclose(back.predict(X), gp.predict(X), rtol=1e-10)
