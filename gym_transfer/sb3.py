@@ -340,7 +340,7 @@ def _check_transitions(model: Any, t: Transitions, owner: str) -> None:
             raise ValueError(
                 f"{int(bad.any(axis=1).sum())} of the transitions' {name} lie outside the model's "
                 f"observation_space (first: row {int(rows[0])}, dimension {j} = "
-                f"{getattr(t, name)[rows[0], j]!r} not in [{low[j]!r}, {high[j]!r}])."
+                f"{getattr(t, name)[rows[0], j]!s} not in [{low[j]!s}, {high[j]!s}])."  # str: 4.8, not np.float32(4.8)
             )
 
 
