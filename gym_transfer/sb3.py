@@ -40,6 +40,7 @@ Example
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import numpy as np
@@ -182,11 +183,21 @@ class TransferReplayBuffer(ReplayBuffer):
         """
         owner = "TransferReplayBuffer.add_transferred"
         k = len(infos)
-        obs_a = np.asarray(obs).reshape((k, *self.obs_shape))
-        next_a = np.asarray(next_obs).reshape((k, *self.obs_shape))
-        act_a = np.asarray(action).reshape((k, self.action_dim))
-        rew_a = np.asarray(reward, dtype=np.float32).reshape(k)
-        done_a = np.asarray(done, dtype=np.float32).reshape(k)
+
+        def rows(value: Any, name: str, shape: tuple[int, ...], dtype: Any = None) -> np.ndarray:
+            # any layout of k rows of `shape` (flat, a column), nothing else: a mismatch
+            # with the infos would misalign the store's arrays
+            a = np.asarray(value, dtype=dtype)
+            if a.size != k * math.prod(shape) or (a.ndim > 1 and a.shape[0] != k):
+                what = f"{k} values" if shape == () else f"{k} rows of shape {shape}"
+                raise param_error(name, owner, f"{what}, one per info", f"shape {a.shape}")
+            return a.reshape((k, *shape))
+
+        obs_a = rows(obs, "obs", self.obs_shape)
+        next_a = rows(next_obs, "next_obs", self.obs_shape)
+        act_a = rows(action, "action", (self.action_dim,))
+        rew_a = rows(reward, "reward", (), np.float32)
+        done_a = rows(done, "done", (), np.float32)
         if self.transfer_size is not None and self.n_transferred + k > self.transfer_size:
             raise param_error(
                 "obs", owner, f"at most {self.transfer_size - self.n_transferred} more samples "

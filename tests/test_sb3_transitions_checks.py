@@ -127,7 +127,6 @@ def test_bounds_are_inclusive_and_compared_in_the_space_dtype(cartpole_samples):
 
 def test_the_first_point_outside_is_named(cartpole_samples):
     env = gym.make("CartPole-v1")
-    space = env.observation_space
     obs = np.repeat(cartpole_samples.obs[:1], 6, axis=0)
     obs[3, 0] = -10.0  # below: rows 3 and 5 outside, row 3 first
     obs[5, 0] = 10.0
