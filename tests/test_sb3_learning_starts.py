@@ -45,9 +45,11 @@ def test_the_steps_already_taken_count(samples):
     model = _dqn(61)  # 61 > 40 + 20: it warns, with the steps taken in the text
     model.learn(40)
     (msg,) = _warnings_of(model, samples)
-    assert msg.startswith("prefill_replay_buffer: the model's learning_starts=61 exceeds the 20 prefilled "
-                          "samples plus the 40 steps it has taken.")
-    assert "it will take 21 more random-action steps" in msg
+    assert msg == ("prefill_replay_buffer: the model's learning_starts=61 exceeds the 20 prefilled samples plus the "
+                   "40 steps it has taken. SB3 counts learning_starts in environment steps, not buffer samples: it "
+                   "will take 21 more random-action steps before its first gradient step, and the prefilled samples "
+                   "sit unused until then. Create the model with a small learning_starts (e.g. learning_starts=0) "
+                   "to learn from them at once.")
 
 
 def test_the_boundary_is_strict(samples):
@@ -57,5 +59,7 @@ def test_the_boundary_is_strict(samples):
     assert _warnings_of(_dqn(20), samples) == []
 
 
-def test_an_empty_prefill_does_not_warn(samples):
+def test_an_empty_prefill_does_not_warn_but_one_sample_does(samples):
     assert _warnings_of(_dqn(1_000), samples[:0]) == []
+    (msg,) = _warnings_of(_dqn(5), samples[:1])
+    assert msg.startswith("prefill_replay_buffer: the model's learning_starts=5 exceeds the 1 prefilled samples")
