@@ -57,8 +57,9 @@ MODULES: dict[str, list[str]] = {
                          "tests/mapping/test_posterior.py"],
     # (the example, benchmark and docstring tests left out: 12 s of the file's 15, and
     # they test other modules; session 1's "-k transfer" also left out every prefill test)
-    "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "tests/test_sb3_prefill_room.py", _INVALID,
-            _WARNINGS, "-k", "not example_runs and not benchmark_smoke and not docstring_examples"],
+    "sb3": ["tests/test_sb3.py", "tests/test_sb3_transfer_sample.py", "tests/test_sb3_prefill_room.py",
+            "tests/test_sb3_callback.py", "tests/test_sb3_learning_starts.py", "tests/test_sb3_transitions_checks.py",
+            "tests/test_sb3_transfer_store.py", "tests/test_sb3_prefill_messages.py", _INVALID, _WARNINGS, "-k", "not example_runs and not benchmark_smoke and not docstring_examples"],
     "mapping/similarity": ["tests/mapping/test_similarity.py", "tests/mapping/test_variants.py"],
     "mapping/sparse_coding": ["tests/mapping/test_sparse_coding.py", "tests/mapping/test_inter_task_wiring.py"],
     "mapping/spgp": ["tests/mapping/test_spgp.py", "tests/mapping/test_inter_task_wiring.py", _LOADERS, _WARNINGS,
