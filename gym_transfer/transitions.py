@@ -58,7 +58,7 @@ class Transitions:
         True where the episode was cut by a time limit (``next_obs`` is not absorbing).
     action_values : ndarray of shape (n_actions,)
         The physical value of each discrete action (e.g. ``[-1, 0, 1]`` for Mountain
-        Car's throttle); :meth:`triplets` writes actions as these values.
+        Car's throttle), distinct; :meth:`triplets` writes actions as these values.
     env_id : str or None, default=None
         Where the samples came from: the Gymnasium id of the env that produced them
         (:func:`collect_transitions` records it; saved and loaded with them; files
