@@ -369,3 +369,21 @@ def test_state_round_trip_onto_cuda():
     assert back._X.device.type == back._Y.device.type == "cuda"
     assert {p.device.type for p in back._params.values()} == {"cuda"}
     np.testing.assert_allclose(back.predict(X), gp.predict(X), rtol=1e-10)
+
+
+@pytest.mark.parametrize("multi_output", ["shared", "independent"])
+def test_far_from_the_data_predict_is_the_prior_with_the_fitted_noise(multi_output):
+    # (mutmut: predict's noise floor `+ 1e-8` -> `- 1e-8` survived: the reference test's
+    # rtol=1e-6 cannot see it.) Far from every pseudo-input K_*M = 0, so the predictive
+    # mean is the training mean and the variance sf² + noise_variance_ — the noise
+    # fit reports, floor included — in the outputs' units, to rounding.
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-1, 1, (25, 2))
+    Y = np.column_stack([np.sin(3 * X[:, 0]) + 2, 5 * X[:, 1]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gp = SparseGP(n_pseudo_inputs=4, max_iter=3, multi_output=multi_output, random_state=0).fit(X, Y)
+    mean, std = gp.predict(np.array([[1e3, -1e3]]), return_std=True)
+    np.testing.assert_allclose(mean[0], Y.mean(0), rtol=1e-13)
+    expected = np.sqrt(gp.signal_variance_ + gp.noise_variance_) * Y.std(0)  # P = 1 broadcasts to both
+    np.testing.assert_allclose(std[0], expected, rtol=1e-13)

@@ -10,7 +10,8 @@ Confirms that new tests kill the survivors of a mutmut run without rerunning mut
 and ``tests`` to a scratch directory. For each mutant it applies the diff that
 ``mutmut show NAME`` prints in the build directory (read only), runs pytest there with
 ``-x``, restores the file, and prints ``KILLED`` (pytest exit status 1), ``SURVIVED`` (0),
-``ERROR <status>`` or ``NOPATCH`` (the diff does not match the current code).
+``ERROR <status>``, ``TIMEOUT`` (``--timeout``, default 300 s) or ``NOPATCH`` (the diff does
+not match the current code).
 
 ``mutmut show`` prints the mutated function alone, dedented, with line numbers counted from
 it, and a docstring keeps its own indentation, so ``patch`` cannot apply the diff. The hunk
@@ -81,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("build_dir", type=Path, help="a mutmut build directory (build/mutation/<module>)")
     parser.add_argument("names", nargs="+", help="mutant names, or @file of names")
+    parser.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant (then TIMEOUT)")
     args = parser.parse_args(argv[:split])
     tests = argv[split + 1:]
     names = [n for a in args.names for n in (Path(a[1:]).read_text().split() if a.startswith("@") else [a])]
@@ -102,7 +104,10 @@ def main(argv: list[str] | None = None) -> int:
             target.write_text(new)
             try:
                 r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
-                                   cwd=work, env=env, capture_output=True, text=True)
+                                   cwd=work, env=env, capture_output=True, text=True, timeout=args.timeout)
+            except subprocess.TimeoutExpired:
+                print(f"TIMEOUT {name} (after {args.timeout:g} s)", flush=True)
+                continue
             finally:
                 target.write_text(orig)
             status = {1: "KILLED", 0: "SURVIVED"}.get(r.returncode, f"ERROR {r.returncode}")
