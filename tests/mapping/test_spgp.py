@@ -193,7 +193,7 @@ def _exact(text):
      "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (3, 1, 1)' instead."),
     (lambda: SparseGP().fit(np.zeros((3, 1)), np.zeros((4, 2))), ValueError,
      "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (4, 2)' instead."),
-    (lambda: SparseGP().fit(np.zeros((1, 1)), np.zeros(1)), ValueError,
+    (lambda: SparseGP().fit(np.zeros((1, 3)), np.zeros(1)), ValueError,
      "The 'X' parameter of SparseGP must be at least 2 samples. Got '1 samples' instead."),
     (lambda: SparseGP(random_state="a").fit(np.zeros((3, 1)), np.zeros(3)), TypeError,
      "The 'random_state' parameter of SparseGP must be None, a non-negative int or a numpy Generator. Got 'a' "
@@ -387,3 +387,25 @@ def test_far_from_the_data_predict_is_the_prior_with_the_fitted_noise(multi_outp
     np.testing.assert_allclose(mean[0], Y.mean(0), rtol=1e-13)
     expected = np.sqrt(gp.signal_variance_ + gp.noise_variance_) * Y.std(0)  # P = 1 broadcasts to both
     np.testing.assert_allclose(std[0], expected, rtol=1e-13)
+
+
+def test_initialisation_edges_two_samples_short_spans_constant_columns():
+    # (mutmut: `N < 2` -> `<= 2` / `< 3`, the span threshold 1e-12 -> 1.000000000001, the
+    # output-std check over all columns at once, and device_ None survived)
+    X = np.array([[0.0, 0.1, 3.0], [0.5, 0.3, 3.0]])  # spans 0.5, 0.2, 0
+    Y = np.array([[1.0, 7.0], [2.0, 7.0]])  # the second output constant
+    gp = SparseGP(n_pseudo_inputs=2, max_iter=0, random_state=0).fit(X, Y)  # two samples are enough
+    np.testing.assert_allclose(gp.lengthscales_, [[0.25, 0.1, 1.0]], rtol=1e-12)  # half the span; 1 if none
+    np.testing.assert_array_equal(gp.y_scale_, [0.5, 1.0])  # a constant column is not divided by 0
+    assert gp.device_ == torch.device("cpu")
+    np.testing.assert_allclose(gp.predict(np.array([[1e3, 1e3, 3.0]]))[0], [1.5, 7.0], rtol=1e-12)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_fit_and_predict_on_cuda():
+    X = np.linspace(0, 1, 20)[:, None]
+    gp = SparseGP(n_pseudo_inputs=3, max_iter=0, random_state=0, device="cuda").fit(X, np.sin(6 * X[:, 0]))
+    assert gp._X.device.type == gp._Y.device.type == "cuda"
+    assert {p.device.type for p in gp._params.values()} == {"cuda"}
+    cpu = SparseGP(n_pseudo_inputs=3, max_iter=0, random_state=0).fit(X, np.sin(6 * X[:, 0]))
+    np.testing.assert_allclose(gp.predict(X), cpu.predict(X), rtol=1e-10)
