@@ -409,3 +409,16 @@ def test_fit_and_predict_on_cuda():
     assert {p.device.type for p in gp._params.values()} == {"cuda"}
     cpu = SparseGP(n_pseudo_inputs=3, max_iter=0, random_state=0).fit(X, np.sin(6 * X[:, 0]))
     np.testing.assert_allclose(gp.predict(X), cpu.predict(X), rtol=1e-10)
+
+
+def test_independent_nlml_is_the_sum_of_the_outputs_own():
+    # (mutmut: a term of the FITC NLML summed over all groups before the final sum survived:
+    # with one group it is the same; with P groups that term is counted P times)
+    rng = np.random.default_rng(6)
+    X = rng.uniform(-1, 1, (30, 2))
+    Y = np.column_stack([np.sin(3 * X[:, 0]), X[:, 1] ** 2, X[:, 0] * X[:, 1]])
+    gp = SparseGP(n_pseudo_inputs=5, max_iter=0, multi_output="independent", random_state=2).fit(X, Y)
+    Ys = (Y - Y.mean(0)) / Y.std(0)
+    parts = [fitc_nlml(X, Ys[:, j], gp.pseudo_inputs_[j], gp.lengthscales_[j], gp.signal_variance_[j],
+                       gp.noise_variance_[j], jitter=gp.jitter_) for j in range(3)]
+    assert gp.nlml_ == pytest.approx(sum(parts), rel=1e-12)
