@@ -328,6 +328,10 @@ def test_jitter_is_relative_to_the_scale_and_capped():
             "SparseGP: K_MM is not positive definite even with jitter 0.1; the pseudo-inputs have collapsed "
             "(try fewer n_pseudo_inputs).")):
         _cholesky_jitter(hopeless, one, 1e-6)
+    # a failure at the first leading minor (cholesky_ex's info = 1) is a failure too
+    first = torch.tensor([[[-0.5, 0.0], [0.0, 1.0]]], dtype=torch.float64)
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite even with jitter 0.1"):
+        _cholesky_jitter(first, one, 1e-6)
 
 
 def test_fitc_nlml_adds_no_jitter_by_default():
