@@ -240,8 +240,10 @@ def fit_forward_model(
     Raises
     ------
     ValueError
-        If an action has no sample (its dynamics cannot be modelled).
+        If an action has no sample (its dynamics cannot be modelled), or ``loss`` is unknown.
     """
+    if loss not in ("squared", "huber"):  # else an unknown loss would fit least squares silently
+        raise param_error("loss", "fit_forward_model", "one of 'squared', 'huber'", loss)
     delta = Z_next - Z
     scale = delta.std(axis=0)
     scale = np.where(scale > 1e-9, scale, 1.0)

@@ -4,6 +4,8 @@ case the default gets wrong; the default unchanged; bad values refused by name."
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -168,3 +170,12 @@ def test_bad_forward_model_options(psu_pair: tuple[Transitions, Transitions], kw
     with pytest.raises(ValueError, match=match):
         m.fit(*psu_pair)
     assert not hasattr(m, "action_map_")
+
+
+def test_fit_forward_model_refuses_an_unknown_loss() -> None:
+    # (an unknown loss used to fit least squares silently)
+    Z = np.random.default_rng(0).uniform(-1, 1, (20, 2))
+    a = np.arange(20) % 2
+    with pytest.raises(ValueError, match="^" + re.escape(
+            "The 'loss' parameter of fit_forward_model must be one of 'squared', 'huber'. Got 'hubr' instead.") + "$"):
+        fit_forward_model(Z, a, Z + 0.01, 2, loss="hubr")
