@@ -10,9 +10,16 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import pytest  # noqa: E402
 import torch  # noqa: E402
 
 torch.set_num_threads(1)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_tmp(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """SB3's logger otherwise makes tempdir/SB3-<date> per learn() and never removes it."""
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3_logs"))
 
 if "MUTANT_UNDER_TEST" in os.environ:  # under mutmut (tests/mutation/run_mutmut.py; "" for its clean run)
     # mutmut calls every mutated function through its trampoline, a frame outside the

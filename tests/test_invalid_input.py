@@ -99,12 +99,11 @@ def test_transfer_refuses_a_pool_or_source_of_other_action_values(small_chi):
     assert len(chi.transfer(src[:10], target_pool=tgt)) == 10
 
 
-def test_prefill_refuses_other_action_values_and_warns_where_undeclared(tmp_path, monkeypatch):
+def test_prefill_refuses_other_action_values_and_warns_where_undeclared():
     from stable_baselines3 import DQN
 
     from gym_transfer.sb3 import prefill_replay_buffer
 
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
     psu = gym.make("PoleSwingUp-v0")
     model = DQN("MlpPolicy", psu, learning_starts=0, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
     t = collect_transitions(psu, 20, seed=0)
@@ -151,7 +150,7 @@ def test_transitions_record_their_env_id(tmp_path):
         Transitions(t.obs, t.actions, t.rewards, t.next_obs, t.terminated, t.truncated, t.action_values, env_id=3)
 
 
-def test_transfer_and_prefill_warn_on_another_env_id(small_chi, tmp_path, monkeypatch):
+def test_transfer_and_prefill_warn_on_another_env_id(small_chi):
     from stable_baselines3 import DQN
 
     from gym_transfer.sb3 import prefill_replay_buffer
@@ -160,7 +159,6 @@ def test_transfer_and_prefill_warn_on_another_env_id(small_chi, tmp_path, monkey
     sibling_pool = collect_transitions(gym.make("gym_transfer/PoleSwingUp-v0"), 40, seed=0, states="uniform")
     with pytest.warns(UserWarning, match="target_pool come from 'gym_transfer/PoleSwingUp-v0', the fit's target samples from 'PoleSwingUp-v0'"):
         chi.transfer(src[:5], target_pool=sibling_pool)
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
     model = DQN("MlpPolicy", gym.make("PoleSwingUp-v0"), learning_starts=0, policy_kwargs={"net_arch": [8]}, seed=0,
                 device="cpu")
     with pytest.warns(UserWarning, match="the transitions come from 'gym_transfer/PoleSwingUp-v0', the model's env from 'PoleSwingUp-v0'"):

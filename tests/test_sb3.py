@@ -14,12 +14,6 @@ from gym_transfer import Transitions, collect_transitions
 from gym_transfer.sb3 import TransferPrefillCallback, TransferReplayBuffer, prefill_replay_buffer
 
 
-@pytest.fixture(autouse=True)
-def _sb3_logs_in_tmp(monkeypatch, tmp_path):
-    # SB3's logger otherwise makes tempdir/SB3-<date> per learn() and never removes it
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
-
-
 def small_net() -> dict:
     return {"net_arch": [16]}  # a fresh dict each time: SB3 adds keys to policy_kwargs in place
 

@@ -15,11 +15,6 @@ from gym_transfer.exceptions import ParameterTypeError, ParameterValueError
 from gym_transfer.sb3 import TransferPrefillCallback
 
 
-@pytest.fixture(autouse=True)
-def _sb3_logs_in_tmp(monkeypatch, tmp_path):
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
-
-
 @pytest.fixture(scope="module")
 def samples():
     return collect_transitions(gym.make("CartPole-v1"), 10, seed=0)

@@ -11,11 +11,6 @@ from gym_transfer import collect_transitions
 from gym_transfer.sb3 import TransferPrefillCallback, TransferReplayBuffer, prefill_replay_buffer
 
 
-@pytest.fixture(autouse=True)
-def _sb3_logs_in_tmp(monkeypatch, tmp_path):
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # not tempdir/SB3-<date> per learn()
-
-
 @pytest.fixture(scope="module")
 def batches():
     env = gym.make("CartPole-v1")

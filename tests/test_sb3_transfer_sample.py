@@ -14,11 +14,6 @@ from gym_transfer.sb3 import TransferReplayBuffer
 K = 12  # stored transferred rows
 
 
-@pytest.fixture(autouse=True)
-def _sb3_logs_in_tmp(monkeypatch, tmp_path):
-    # SB3's logger otherwise makes tempdir/SB3-<date> per learn() and never removes it
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
-
 
 def _store(rng: np.random.Generator) -> dict[str, np.ndarray]:
     """K rows with a unique observation each (the key), distinct next_obs, actions of

@@ -19,11 +19,6 @@ from gym_transfer.exceptions import ParameterValueError
 from gym_transfer.sb3 import prefill_replay_buffer
 
 
-@pytest.fixture(autouse=True)
-def _sb3_logs_in_tmp(monkeypatch, tmp_path):
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
-
-
 @pytest.fixture(scope="module")
 def cartpole_samples():
     return collect_transitions(gym.make("CartPole-v1"), 20, seed=0)
