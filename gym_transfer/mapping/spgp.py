@@ -244,10 +244,10 @@ class SparseGP(BaseEstimator):
             raise param_error("multi_output", owner, "one of 'shared', 'independent'", self.multi_output)
         X = check_finite_array(X, "X", owner, ndim=2)
         Y = check_finite_array(Y, "Y", owner)
+        if Y.ndim not in (1, 2) or Y.shape[0] != X.shape[0]:
+            raise param_error("Y", owner, f"of shape ({X.shape[0]},) or ({X.shape[0]}, k)", f"shape {Y.shape}")
         self._y_1d = Y.ndim == 1
         Y = Y.reshape(-1, 1) if Y.ndim == 1 else Y
-        if Y.ndim != 2 or Y.shape[0] != X.shape[0]:
-            raise param_error("Y", owner, f"of shape ({X.shape[0]},) or ({X.shape[0]}, k)", f"shape {Y.shape}")
         if X.shape[0] < 2:
             raise param_error("X", owner, "at least 2 samples", f"{X.shape[0]} samples")
         rng = check_random_state(self.random_state, "random_state", owner)

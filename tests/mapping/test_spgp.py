@@ -193,6 +193,8 @@ def _exact(text):
      "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (3, 1, 1)' instead."),
     (lambda: SparseGP().fit(np.zeros((3, 1)), np.zeros((4, 2))), ValueError,
      "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (4, 2)' instead."),
+    (lambda: SparseGP().fit(np.zeros((3, 1)), np.zeros(4)), ValueError,
+     "The 'Y' parameter of SparseGP must be of shape (3,) or (3, k). Got 'shape (4,)' instead."),
     (lambda: SparseGP().fit(np.zeros((1, 3)), np.zeros(1)), ValueError,
      "The 'X' parameter of SparseGP must be at least 2 samples. Got '1 samples' instead."),
     (lambda: SparseGP(random_state="a").fit(np.zeros((3, 1)), np.zeros(3)), TypeError,
