@@ -128,3 +128,72 @@ def test_errors_are_exact(tmp_path):
     (tmp_path / "empty.csv").write_text("")
     append_rows(tmp_path / "empty.csv", [{"pair": "p", "n": 1, "seed": 0}], schema=SCHEMA)  # header written
     assert _lines(tmp_path / "empty.csv")[0] == list(SCHEMA)
+
+
+# --- session 5, from the survivors of mutmut's run of records (each run against its mutant) ---
+
+
+def test_a_file_of_one_stray_byte_becomes_a_clean_csv(tmp_path):
+    # a 1-byte file (a stray newline) has a header row [] that is not the schema: it is migrated
+    # (to a header alone), not appended to after the byte
+    path = tmp_path / "rows.csv"
+    path.write_bytes(b"\n")
+    append_rows(path, [{"pair": "p", "n": 1, "seed": 0, "score": 2.5}], schema=SCHEMA)
+    assert path.read_bytes() == b"pair,n,seed,score,ok,error\r\np,1,0,2.5,,\r\n"
+    assert [r["score"] for r in read_rows(path, schema=SCHEMA, key=KEY)] == [2.5]
+
+
+def test_migrating_an_older_schema_keeps_every_row(tmp_path):
+    # the rewrite reads the old file with key=() and latest_only=False: read latest-only with
+    # no key, every row would share the empty key and only the last would be kept
+    path = tmp_path / "rows.csv"
+    old = {k: SCHEMA[k] for k in ("pair", "n", "seed", "score", "error")}
+    append_rows(path, [
+        {"pair": "p", "n": 1, "seed": 0, "score": 1.0, "error": "failed"},
+        {"pair": "q", "n": 2, "seed": 1, "score": 2.0},
+        {"pair": "p", "n": 1, "seed": 0, "score": 3.0},  # the retry of the first
+    ], schema=old)
+    append_rows(path, [{"pair": "r", "n": 3, "seed": 2, "score": 4.0}], schema=SCHEMA)
+    every = read_rows(path, schema=SCHEMA, key=KEY, latest_only=False)
+    assert [(r["pair"], r["score"], r["error"]) for r in every] == [
+        ("p", 1.0, "failed"), ("q", 2.0, ""), ("p", 3.0, ""), ("r", 4.0, "")]
+
+
+def test_text_with_line_breaks_round_trips_exactly(tmp_path):
+    # the file is read with newline="" (as the csv module requires): universal newlines would
+    # turn a quoted \r\n or \r into \n
+    path = tmp_path / "rows.csv"
+    texts = ["Traceback:\r\n  line 1", "a\rb", "c\nd", "e\r\n\r\nf"]
+    append_rows(path, [{"pair": t, "n": i, "seed": 0, "error": t} for i, t in enumerate(texts)], schema=SCHEMA)
+    back = read_rows(path, schema=SCHEMA, key=KEY)
+    assert [(r["pair"], r["error"]) for r in back] == [(t, t) for t in texts]
+    assert finished_keys(path, schema=SCHEMA, key=KEY) == set()  # each holds an error
+
+
+def test_todays_file_reads_its_renamed_columns_and_prefers_them_to_old_names(tmp_path):
+    path = tmp_path / "rows.csv"
+    row = {"method": "m", "n_samples": 10, "seed": 0,
+           **{new: 0.125 * (i + 1) for i, new in enumerate(RENAMED_COLUMNS.values())}}
+    append_rows(path, [row])
+    (back,) = read_rows(path)
+    assert {c: back[c] for c in RENAMED_COLUMNS.values()} == {
+        "diag_distinct_fraction": 0.125, "diag_box_spread_mean": 0.25, "diag_box_spread_min": 0.375,
+        "diag_pool_share": 0.5}
+    # a file holding both an old name and today's name: today's column is read
+    old_name, new_name = next(iter(RENAMED_COLUMNS.items()))
+    with path.open("w", newline="") as fh:
+        csv.writer(fh).writerows([["method", "n_samples", "seed", old_name, new_name], ["m", "10", "0", "0.25", "0.75"]])
+    (back,) = read_rows(path)
+    assert back[new_name] == 0.75
+
+
+def test_a_schema_type_outside_the_four_is_named_by_its_name_in_the_error(tmp_path):
+    import numpy as np
+
+    path = tmp_path / "rows.csv"
+    with path.open("w", newline="") as fh:
+        csv.writer(fh).writerows([["pair", "n", "seed", "x"], ["p", "1", "0", "abc"]])
+    schema = {"pair": (str, ""), "n": (int, ""), "seed": (int, ""), "x": (np.float32, "")}
+    msg = f"{path} is not a valid sweep CSV: line 2, column 'x' holds 'abc', not float32."
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        read_rows(path, schema=schema, key=KEY)
