@@ -428,3 +428,35 @@ def test_independent_nlml_is_the_sum_of_the_outputs_own():
     parts = [fitc_nlml(X, Ys[:, j], gp.pseudo_inputs_[j], gp.lengthscales_[j], gp.signal_variance_[j],
                        gp.noise_variance_[j], jitter=gp.jitter_) for j in range(3)]
     assert gp.nlml_ == pytest.approx(sum(parts), rel=1e-12)
+
+
+@pytest.mark.parametrize(("tol", "max_iter", "n_iter", "evals", "cap", "converged"), [
+    (1e-3, 9, 7, 14, 14, False),  # stopped by the evaluation cap, two iterations before the iteration cap
+    (1e-2, 20, 18, 30, 31, True),  # converged one evaluation short of the cap
+])
+def test_converged_means_lbfgs_stopped_before_both_of_its_caps(monkeypatch, tol, max_iter, n_iter, evals, cap,
+                                                                converged):
+    """converged_ is False when L-BFGS ran out of iterations *or* of function evaluations
+    (its max_eval); the two fits sit at the evaluation cap and one evaluation below it.
+    The evaluations are L-BFGS's own count (state["func_evals"]), not the module's."""
+    made = []
+    real = torch.optim.LBFGS
+
+    class Recording(real):
+        def __init__(self, params, **kwargs):
+            super().__init__(params, **kwargs)
+            made.append(self)
+
+    monkeypatch.setattr(torch.optim, "LBFGS", Recording)
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (20, 1))
+    y = np.sin(4 * X[:, 0]) + 0.1 * rng.normal(size=20)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gp = SparseGP(n_pseudo_inputs=4, max_iter=max_iter, tol=tol, random_state=0).fit(X, y)
+    (opt,) = made
+    state = opt.state[opt.param_groups[0]["params"][0]]
+    assert (gp.n_iter_, state["func_evals"], opt.defaults["max_eval"]) == (n_iter, evals, cap)
+    assert n_iter < max_iter and converged is (evals < cap)
+    assert gp.converged_ is converged
+    assert [w.category for w in caught] == ([] if converged else [ConvergenceWarning])
