@@ -437,3 +437,116 @@ def test_repr_counts_and_copies_rebuild_through_the_constructor() -> None:
     for c in (copy.copy(t), copy.deepcopy(t)):  # __reduce__, as pickle (joblib) uses it
         assert type(c) is Transitions and c is not t and c == t and c.env_id == "X-v0"
         assert not c.obs.flags.writeable and not c.truncated.flags.writeable  # validated and read-only again
+
+
+# ------------------------------------------------------------------ session 5: from mutmut's survivors
+# (each test below was run against the mutants it was written from, under MUTANT_UNDER_TEST)
+
+
+def _exact(msg: str) -> str:
+    import re
+
+    return "^" + re.escape(msg) + "$"
+
+
+class _GridObsEnv(gym.Env):
+    """A Discrete-action env with a 2-D Box observation space (not supported)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2, 2))
+    action_space = gym.spaces.Discrete(2)
+
+
+def test_collect_refuses_a_box_of_more_than_one_dimension_exactly() -> None:
+    with pytest.raises(TypeError, match=_exact(
+            "collect_transitions needs a 1-D Box observation space. Got Box(-1.0, 1.0, (2, 2), float32) instead.")):
+        collect_transitions(_GridObsEnv(), 3)
+    with pytest.raises(TypeError) as info:
+        collect_transitions(_GridObsEnv(), 3)
+    assert type(info.value) is TypeError  # a plain TypeError: not one parameter's fault
+
+
+def test_check_actions_returns_int64_vectors_for_every_accepted_dtype() -> None:
+    from gym_transfer.transitions import check_actions
+
+    for value in (np.array([2, 0, 1], dtype=np.uint8), np.array([2, 0, 1], dtype=np.int32), [2.0, 0.0, 1.0],
+                  np.array([True, False, True])):
+        out = check_actions(value, 3, "o")
+        assert out.dtype == np.int64 and out.shape == (3,), value
+        assert out.tolist() == np.asarray(value, dtype=np.int64).tolist()
+    for scalar in (np.int16(2), 2, 2.0):
+        out = check_actions(scalar, 3, "o")
+        assert out.dtype == np.int64 and out.tolist() == [2]
+    assert check_actions(np.empty(0, dtype=np.int64), 3, "o").shape == (0,)
+
+
+@pytest.mark.parametrize(("value", "error", "got"), [
+    (0.7, ValueError, "0.7"),
+    (np.nan, ValueError, "nan"),
+    ("1", TypeError, "'1'"),
+    (3, ValueError, "3"),
+    (-1.0, ValueError, "-1.0"),
+    ([0, 1, 3], ValueError, "[0, 1, 3]"),
+])
+def test_check_actions_errors_are_exact(value, error, got) -> None:  # noqa: ANN001
+    from gym_transfer.exceptions import ParameterTypeError, ParameterValueError
+    from gym_transfer.transitions import check_actions
+
+    msg = f"The 'act' parameter of Owner must be returning integer actions in [0, 3). Got {got} instead."
+    with pytest.raises(error, match=_exact(msg)) as info:
+        check_actions(value, 3, "Owner", "act")
+    assert type(info.value) is (ParameterTypeError if error is TypeError else ParameterValueError)
+
+
+def test_collect_policy_errors_are_exact() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    with pytest.raises(ValueError, match=_exact(
+            "The 'policy' parameter of collect_transitions must be returning one action per observation. "
+            "Got [0, 1] instead.")):
+        collect_transitions(env, 3, policy=lambda obs: [0, 1], seed=0)
+    with pytest.raises(ValueError, match=_exact(
+            "The 'policy' parameter of collect_transitions must be returning integer actions in [0, 3). "
+            "Got 0.5 instead.")):
+        collect_transitions(env, 3, policy=lambda obs: 0.5, seed=0)
+    with pytest.raises(TypeError, match=_exact(
+            "The 'policy' parameter of collect_transitions must be None, a callable obs -> action or an object "
+            "with predict(). Got 'int' instead.")):
+        collect_transitions(env, 3, policy=3)
+    with pytest.raises(TypeError, match=_exact(
+            "collect_transitions needs an env with a Box observation space and a Discrete action space. "
+            "Got observation_space=Discrete(16) and action_space=Discrete(4) instead.")):
+        collect_transitions(gym.make("FrozenLake-v1"), 3)
+    with pytest.raises(ValueError, match=_exact(
+            "The 'states' parameter of collect_transitions must be one of 'episodes', 'uniform'. Got 'grid' instead.")):
+        collect_transitions(env, 3, states="grid")
+
+
+def test_collect_asks_predict_for_its_deterministic_action_and_gives_callables_the_observation() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+
+    class Agent:  # an SB3-like agent whose predict samples unless asked to be deterministic
+        def predict(self, obs, deterministic=False):  # noqa: ANN001, ANN201
+            return (np.array(2 if obs[1] >= 0 else 0) if deterministic is True else np.array(1)), None
+
+    t = collect_transitions(env, 60, policy=Agent(), seed=0)
+    np.testing.assert_array_equal(t.actions, np.where(t.obs[:, 1] >= 0, 2, 0))
+    t = collect_transitions(env, 60, policy=lambda obs: 0 if obs[1] < 0 else 2, seed=0)
+    np.testing.assert_array_equal(t.actions, np.where(t.obs[:, 1] < 0, 0, 2))
+    assert 0 < np.count_nonzero(t.actions == 2) < 60  # both branches taken
+
+
+def test_an_int_seed_is_the_envs_own_first_reset_seed() -> None:
+    # "The env's first reset takes an int seed": collect_transitions(seed=s) starts where
+    # env.reset(seed=s) does; a Generator supplies an int of its own
+    env = gym.make("gym_transfer/MountainCar-v0")
+    for s in (0, 7, 123):
+        first = env.reset(seed=s)[0]
+        t = collect_transitions(env, 2, seed=s)
+        np.testing.assert_array_equal(t.obs[0], first)
+
+
+def test_no_progress_bar_unless_asked(capsys) -> None:  # noqa: ANN001
+    env = gym.make("gym_transfer/MountainCar-v0")
+    collect_transitions(env, 5, seed=0)
+    assert capsys.readouterr().err == ""
+    collect_transitions(env, 5, seed=0, progress=True)
+    assert "collect episodes" in capsys.readouterr().err
