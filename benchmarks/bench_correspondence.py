@@ -216,6 +216,7 @@ def aggregate(args: argparse.Namespace) -> None:
               "| pair | by mean min-R² | by pairing accuracy | by dynamics score | dynamics = R² | "
               "dynamics = pairing |",
               "| --- | --- | --- | --- | --- | --- |"]
+    literal: dict[str, bool] = {}
     for pair in PAIRS:
         s = {m: v for m, v in summary.get(pair, {}).items() if m != "reference"}
         if not s or not all(math.isfinite(v.get("r2_min", math.nan)) for v in s.values()):
@@ -223,8 +224,18 @@ def aggregate(args: argparse.Namespace) -> None:
         by_r2 = sorted(s, key=lambda m: -s[m]["r2_min"])
         by_pair = sorted(s, key=lambda m: -s[m]["pairing_accuracy"])
         by_dyn = sorted(s, key=lambda m: s[m]["dynamics_score"])
+        literal[pair] = by_r2 == by_dyn
         lines.append(f"| {PAIR_LABELS[pair]} | {' > '.join(by_r2)} | {' > '.join(by_pair)} | {' > '.join(by_dyn)} | "
                      f"{'yes' if by_r2 == by_dyn else 'no'} | {'yes' if by_pair == by_dyn else 'no'} |")
+    goal = [p for p in EFFICIENCY_PAIRS if p in literal]
+    if goal:
+        failed = [PAIR_LABELS[p][:3] for p in goal if not literal[p]]
+        lines += ["", "**The goal as written** (the dynamics score orders the methods as min R² does on (a)–(c)) is "
+                  + ("**met**." if not failed else f"**not met**: the orders differ on {', '.join(failed)}.")
+                  + " With three methods a pair it tests one pair of ranks, the order of the two methods without a "
+                  "correspondence, which is noise. What answers its purpose (`benchmarks/bench_score_ranking.py` → "
+                  "`score_ranking.md`):", ""]
+        lines += _score_ranking_summary()
     (OUT / "table.md").write_text("\n".join(lines) + "\n")
 
     speed = ["# Fit time (seconds, same runs as table.md; 2 shared cores, one thread per run)", "",
@@ -241,6 +252,18 @@ def aggregate(args: argparse.Namespace) -> None:
     _plot(summary, col, rng)
     print((OUT / "table.md").read_text())
     print((OUT / "speed.md").read_text())
+
+
+def _score_ranking_summary() -> list[str]:
+    """bench_score_ranking.py's summary of the per-fit and graded-family measurements (empty without them)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_score_ranking", Path(__file__).with_name("bench_score_ranking.py"))
+    if spec is None or spec.loader is None:
+        return []
+    module: Any = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return list(module.summary_lines(OUT))
 
 
 def _plot(summary: dict[str, Any], col: Any, rng: np.random.Generator) -> None:

@@ -382,6 +382,7 @@ def family_stats(rows: list[dict[str, Any]], pair: str, family: str) -> dict[str
             n_series += 1
             mono += strictly_increasing(vs, ss)
     return {"n_mappings": len(keys), "seeds": seeds, "rho_r2": agreement(sc, r2), "rho_pairing": agreement(sc, acc),
+            "sep": separation(sc, r2 >= R2_GOAL),
             "per_seed": per_seed, "per_variant": per_variant, "monotone": (mono, n_series), "means": mean}
 
 
@@ -421,8 +422,9 @@ def aggregate(args: argparse.Namespace) -> None:
                   "(variant, seed) series in which the score rises strictly with the corruption.", "",
                   f"| pair | family | mappings | ρ(−score, min R²) (criterion ≥ {RHO_CRITERION}) | ρ per seed | "
                   "ρ(−score, pairing accuracy) | score strictly monotone in the corruption | ρ(−score, min R²) "
-                  "across the levels of each variant |",
-                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "across the levels of each variant | one threshold, R² ≥ 0.9 or not (beyond the plan): "
+                  "misclassified; largest score with / smallest without |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for pair in PAIRS:
             for family in ("rotation", "flip"):
                 if not family_members(rows, pair, family):
@@ -432,11 +434,13 @@ def aggregate(args: argparse.Namespace) -> None:
                 pv = ", ".join(f"{_variant_label(pair, family, v)} {rho:+.2f}" for v, (rho, _) in st["per_variant"].items())
                 lines.append(f"| {PAIR_LABELS[pair]} | {family} | {st['n_mappings']} | **{st['rho_r2']:+.3f}** | "
                              + ", ".join(f"{x:+.2f}" for x in st["per_seed"]) + f" | {st['rho_pairing']:+.3f} | "
-                             f"{st['monotone'][0]}/{st['monotone'][1]} | {pv} |")
+                             f"{st['monotone'][0]}/{st['monotone'][1]} | {pv} | {st['sep']['n_wrong']} of "
+                             f"{st['sep']['n']}; {st['sep']['max_with']:.2g} / {st['sep']['min_without']:.2g} |")
         met = [st["rho_r2"] >= RHO_CRITERION for st in fam_numbers.values()]
         lines += ["", f"**Pre-registered verdict**: ρ(−score, min R²) ≥ {RHO_CRITERION} on {sum(met)} of {len(met)} "
                   f"(pair, family) cells: the criterion is **{'met' if met and all(met) else 'not met'}**.", ""]
-        lines += ["### Seed means per level (mean over the variants; score / min R² / pairing accuracy)", "",
+        lines += ["### Seed means per level (the score's range over the variants / min R² and pairing accuracy, "
+                  "means over the variants)", "",
                   "| pair | family | " + " | ".join(f"level {i}" for i in range(len(ANGLES_DEG))) + " |",
                   "| --- | --- |" + " --- |" * len(ANGLES_DEG)]
         for (pair, family), st in fam_numbers.items():
@@ -447,50 +451,100 @@ def aggregate(args: argparse.Namespace) -> None:
                 if not ks:
                     cells.append("–")
                     continue
-                m = {q: np.mean([st["means"][k][q] for k in ks]) for q in ("dynamics_score", "r2_min", "pairing_accuracy")}
+                m = {q: np.mean([st["means"][k][q] for k in ks]) for q in ("r2_min", "pairing_accuracy")}
+                sc = [st["means"][k]["dynamics_score"] for k in ks]
                 unit = "°" if family == "rotation" else ""
-                cells.append(f"{lv:g}{unit}: {m['dynamics_score']:.2g} / {m['r2_min']:.2f} / {m['pairing_accuracy']:.2f}")
+                rng_sc = f"{min(sc):.2g}" if len(sc) == 1 else f"{min(sc):.2g}–{max(sc):.2g}"
+                cells.append(f"{lv:g}{unit}: {rng_sc} / {m['r2_min']:.2f} / {m['pairing_accuracy']:.2f}")
             lines.append(f"| {PAIR_LABELS[pair]} | {family} | " + " | ".join(cells) + " |")
         _plot(fits, rows, fam_numbers, fit_numbers)
     (OUT / "score_ranking.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
+def summary_lines(out: Path) -> list[str]:
+    """The measurements in a few sentences, for the ranking section of ``bench_correspondence``'s
+    table.md (the same numbers as ``score_ranking.md``: the same stored fits, runs and bootstrap seed)."""
+    fits = load_fits(sorted(out.glob("runs_*.csv")))
+    if not fits:
+        return []
+    _, num = fits_section(fits, np.random.default_rng(0))
+
+    def ci(t: tuple[float, float, float]) -> str:
+        return f"{t[0]:+.2f} [{t[1]:+.2f}, {t[2]:+.2f}]"
+
+    pooled = num["pooled (a)–(c)"]
+    per_pair = "; ".join(f"{lab} {ci(num[lab]['r2'])}" for lab in (PAIR_LABELS[p] for p in PAIRS) if lab in num)
+    without = "; ".join(f"{lab} {ci(num[lab]['without_r2'])}" for lab in (PAIR_LABELS[p] for p in PAIRS) if lab in num)
+    sep = pooled["sep"]
+    lines = [f"- **Per fit** (all {pooled['n']} stored fits of (a)–(c): four methods × 10 seeds × 3 pairs; Spearman's ρ "
+             "of −score with the ground truth, 95 % bootstrap over seeds): with min R² "
+             f"{ci(pooled['r2'])} pooled ({per_pair}); with pairing accuracy {ci(pooled['pairing'])}. One threshold "
+             f"on the score misclassifies **{sep['n_wrong']} of {sep['n']}** fits as with/without a correspondence "
+             f"(every R² ≥ 0.9): the largest score with one is {sep['max_with']:.2g}, the smallest without "
+             f"{sep['min_without']:.2g}.",
+             f"- **Among the {pooled['n_without']} fits without a correspondence** the score does not follow R²: ρ "
+             f"{ci(pooled['without_r2'])} pooled, {without} per pair: negative on every pair "
+             f"(R² rewards a collapse towards the mean; table.md's note above); with pairing accuracy {ci(pooled['without_pairing'])}."]
+    path = out / RUNS
+    if path.exists():
+        rows = load_family(path)
+        cells = [(pair, fam, family_stats(rows, pair, fam)) for pair in PAIRS for fam in ("rotation", "flip")
+                 if family_members(rows, pair, fam)]
+        met = [st["rho_r2"] >= RHO_CRITERION for _, _, st in cells]
+        lines.append(
+            "- **Graded families** (pre-registered, `score_ranking_plan.md`: the reference rotated by φ in a "
+            "target plane, or with one dimension reflected on a share p of the samples; 8 levels, 3 seeds): ρ(−score, "
+            "min R²) " + ", ".join(f"{PAIR_LABELS[p][:3]} {fam} {st['rho_r2']:+.2f}" for p, fam, st in cells)
+            + f"; the criterion ρ ≥ {RHO_CRITERION} in every cell is **{'met' if met and all(met) else 'not met'}** "
+            f"({sum(met)} of {len(met)}). Within each variant (one plane, one dimension) the score rises strictly "
+            f"with the corruption in {sum(st['monotone'][0] for *_, st in cells)} of "
+            f"{sum(st['monotone'][1] for *_, st in cells)} (variant, seed) series; across variants its scale "
+            "depends on which dimensions are corrupted, so it orders mappings of one kind by quality but not "
+            "every mapping against every other. Details: `score_ranking.md`, `score_ranking.png`.")
+    return lines
+
+
 def _plot(fits: list[dict[str, Any]], rows: list[dict[str, Any]], fam: dict[tuple[str, str], dict[str, Any]],
           fit_numbers: dict[str, Any]) -> None:
+    """Log–log: the dynamics score against the ground truth's shortfall 1 − min R², per pair; the
+    stored fits above, the graded families below."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    floor_y, floor_x = 1e-16, -3.0
-    fig, axes = plt.subplots(2, 3, figsize=(15, 9), sharey="row")
+    floor_x, floor_y = 1e-5, 1e-8  # exact values (the reference's R² = 1, score 0 or 1e-14) drawn on the floor
+    fig, axes = plt.subplots(2, 3, figsize=(15, 9.5), sharex=True, sharey=True)
     colors = {"paper": "tab:gray", "gromov-wasserstein": "tab:orange", "dynamics": "tab:blue", "reference": "black"}
     markers = {"paper": "o", "gromov-wasserstein": "s", "dynamics": "D", "reference": "*"}
+
+    def xy(r2: Sequence[float], score: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        return (np.maximum(1.0 - np.asarray(r2, dtype=np.float64), floor_x),
+                np.maximum(np.asarray(score, dtype=np.float64), floor_y))
+
     for c, pair in enumerate(PAIRS):
         ax = axes[0, c]
         for m in METHODS:
             rs = [r for r in fits if r["pair"] == pair and r["method"] == m]
-            x = np.maximum([r["r2_min"] for r in rs], floor_x)
-            y = np.maximum([r["dynamics_score"] for r in rs], floor_y)
-            ax.scatter(x, y, s=60 if m == "reference" else 28, marker=markers[m], color=colors[m], alpha=0.75,
-                       edgecolor="k" if m == "reference" else "none", label=METHOD_LABELS[m])
+            x, y = xy([r["r2_min"] for r in rs], [r["dynamics_score"] for r in rs])
+            ax.scatter(x, y, s=80 if m == "reference" else 28, marker=markers[m], color=colors[m], alpha=0.75,
+                       edgecolor="k" if m == "reference" else "none", label=METHOD_LABELS[m], zorder=3)
         n = fit_numbers.get(PAIR_LABELS[pair])
+        title = f"{PAIR_LABELS[pair]}: the stored fits (10 seeds a method)"
         if n is not None:
-            ax.set_title(f"{PAIR_LABELS[pair]}: stored fits, 10 seeds each\nρ(−score, min R²) = {n['r2'][0]:+.2f} "
-                         f"[{n['r2'][1]:+.2f}, {n['r2'][2]:+.2f}]; threshold misclassifies {n['sep']['n_wrong']} of "
-                         f"{n['sep']['n']}", fontsize=9)
+            title += (f"\nρ = {n['r2'][0]:+.2f} [{n['r2'][1]:+.2f}, {n['r2'][2]:+.2f}]; one threshold misclassifies "
+                      f"{n['sep']['n_wrong']} of {n['sep']['n']}")
+        ax.set_title(title, fontsize=9)
         ax2 = axes[1, c]
-        for family, col, mk in (("rotation", "tab:purple", "o"), ("flip", "tab:green", "^")):
+        for family, col, mk, unit in (("rotation", "tab:purple", "o", "rotated by φ = 2°…90° in one of 6 planes"),
+                                      ("flip", "tab:green", "^", "one dim reflected on a share p = 0.02…1")):
             st = fam.get((pair, family))
             if st is None:
                 continue
             ks = [k for k in st["means"] if k[0] != "reference"]
-            x = np.maximum([st["means"][k]["r2_min"] for k in ks], floor_x)
-            y = np.maximum([st["means"][k]["dynamics_score"] for k in ks], floor_y)
-            unit = "angle φ" if family == "rotation" else "share p broken"
-            ax2.scatter(x, y, s=22, marker=mk, color=col, alpha=0.6,
-                        label=f"{family} ({unit}); ρ = {st['rho_r2']:+.2f}")
+            x, y = xy([st["means"][k]["r2_min"] for k in ks], [st["means"][k]["dynamics_score"] for k in ks])
+            ax2.scatter(x, y, s=22, marker=mk, color=col, alpha=0.6, label=f"{unit}: ρ = {st['rho_r2']:+.2f}", zorder=3)
             levels = ANGLES_DEG if family == "rotation" else SHARES
             lx, ly = [], []
             for lv in levels[1:]:
@@ -499,28 +553,30 @@ def _plot(fits: list[dict[str, Any]], rows: list[dict[str, Any]], fam: dict[tupl
                     continue
                 lx.append(np.mean([st["means"][k]["r2_min"] for k in kk]))
                 ly.append(np.mean([st["means"][k]["dynamics_score"] for k in kk]))
-            ax2.plot(np.maximum(lx, floor_x), np.maximum(ly, floor_y), color=col, lw=1.2,
-                     label=f"{family}: mean over the variants per level")
+            ax2.plot(*xy(lx, ly), color=col, lw=1.2, label=f"{family}: mean over its variants per level")
         st = fam.get((pair, "rotation")) or fam.get((pair, "flip"))
         if st is not None:
             r0 = st["means"][("reference", 0.0)]
-            ax2.scatter([max(r0["r2_min"], floor_x)], [max(r0["dynamics_score"], floor_y)], s=90, marker="*",
-                        color="black", label="reference (level 0)")
-        ax2.set_title(f"{PAIR_LABELS[pair]}: the reference corrupted by a known amount\n(mean over seeds per "
-                      "mapping)", fontsize=9)
+            ax2.scatter(*xy([r0["r2_min"]], [r0["dynamics_score"]]), s=90, marker="*", color="black",
+                        label="reference (level 0)", zorder=4)
+        rhos = ", ".join(f"{f} {fam[(pair, f)]['rho_r2']:+.2f}" for f in ("rotation", "flip") if (pair, f) in fam)
+        ax2.set_title(f"{PAIR_LABELS[pair]}: the reference corrupted by a known amount\n(a point = a mapping, mean "
+                      f"over 3 seeds)\nρ: {rhos} (pre-registered: ≥ {RHO_CRITERION} each)", fontsize=9)
         for a in (ax, ax2):
+            a.set_xscale("log")
             a.set_yscale("log")
-            a.set_xlim(floor_x - 0.15, 1.1)
-            a.axvline(R2_GOAL, color="tab:red", lw=0.8, ls="--")
+            a.axvline(1 - R2_GOAL, color="tab:red", lw=0.8, ls="--")
             a.grid(alpha=0.3)
-            a.set_xlabel("ground truth: min R² over the state dimensions (floored at −3)", fontsize=8)
-        if ax2.get_legend_handles_labels()[0]:
-            ax2.legend(fontsize=7, loc="lower left")
-    axes[0, 0].set_ylabel("dynamics score (log; 0 best, 1 random pairing;\nexactly 0 drawn at 1e-16)", fontsize=9)
-    axes[1, 0].set_ylabel("dynamics score (log)", fontsize=9)
-    axes[0, 0].legend(fontsize=7, loc="lower left")
-    fig.suptitle("Does the ground-truth-free dynamics score order mappings as the ground truth does? "
-                 "(dashed: R² = 0.9)", fontsize=11)
+        ax2.set_xlabel("ground truth: 1 − min R² over the state dimensions\n(log; 0.1 = the goal R² 0.9, dashed; "
+                       "1 = no better than the mean)", fontsize=8)
+        if c == 0:
+            ax2.legend(fontsize=7, loc="lower right")
+    axes[0, 0].set_ylabel("dynamics score (log; 1 = random pairing)", fontsize=9)
+    axes[1, 0].set_ylabel("dynamics score (log; 1 = random pairing)", fontsize=9)
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    fig.suptitle("Does the ground-truth-free dynamics score order mappings as the ground truth does?  ρ = Spearman of "
+                 "−score with min R².  Exact values (R² = 1; score 0 or 1e-14) are drawn on the axes' floors "
+                 f"({floor_x:g}, {floor_y:g}).", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(OUT / "score_ranking.png", dpi=110)
     plt.close(fig)
