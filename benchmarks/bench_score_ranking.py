@@ -73,6 +73,22 @@ OUT = Path("results/mapping")
 RUNS = "score_ranking_runs.csv"
 FIELDS = ["family", "pair", "seed", "variant", "level", "r2_min", "r2", "best_symmetry", "pairing_accuracy",
           "dynamics_score", "state_distance_ratio", "source_information", "cpu_s"]
+#: The dimension-wise score (v2, pre-registered in score_ranking_v2_plan.md): held-out seeds and files.
+V2_SEEDS = (3, 4, 5)
+RUNS_V2 = "score_ranking_v2_runs.csv"
+FITS_V2 = "score_ranking_v2_fits.csv"
+V2_FIELDS = FIELDS + ["dynamics_score_dimwise", "dynamics_score_per_dim", "dynamics_residual_per_dim",
+                      "dynamics_residual_random_per_dim"]
+#: The refits of stored fits (their mappings were not stored): learners in this order, seed by seed,
+#: a new fit started only while the refit file's CPU-seconds are below this budget.
+REFIT_METHODS = ("paper", "gromov-wasserstein", "dynamics")
+REFIT_CPU_BUDGET = 150.0
+FITS_FIELDS = ["pair", "method", "seed", "r2_min", "r2", "pairing_accuracy", "dynamics_score",
+               "dynamics_score_dimwise", "dynamics_score_per_dim", "stored_r2_min", "stored_dynamics_score", "cpu_s"]
+#: The scores compared (CSV column → label); v1 is today's ``dynamics_score``.
+SCORES = {"dynamics_score": "v1: today's dynamics score (ratio of the means)",
+          "dynamics_score_dimwise": "v2: dimension-wise (mean over dims of the per-dim ratio)",
+          "dynamics_score_dimmax": "v2-max: max over dims of the per-dim ratio (reported, not the verdict)"}
 
 
 # ------------------------------------------------------------- the statistics
@@ -219,9 +235,9 @@ def flip_mapping(reference: HandCodedMapping, dim: int, share: float, center: fl
 
 
 # ---------------------------------------------------------------- running it
-def _jobs(seeds: int) -> list[tuple[str, str, int, str, float]]:
+def _jobs(seeds: int, first_seed: int = 0) -> list[tuple[str, str, int, str, float]]:
     out: list[tuple[str, str, int, str, float]] = []
-    for s in range(seeds):
+    for s in range(first_seed, first_seed + seeds):
         for p in PAIRS:
             out.append(("reference", p, s, "", 0.0))
             out += [("rotation", p, s, f"{i}-{j}", a) for i, j in combinations(range(4), 2) for a in ANGLES_DEG[1:]]
@@ -238,16 +254,17 @@ def run(args: argparse.Namespace) -> None:
     from tqdm import tqdm
 
     torch.set_num_threads(1)
-    path = OUT / RUNS
+    v2 = bool(getattr(args, "v2", False))  # the held-out seeds, with the dimension-wise columns
+    path = OUT / (RUNS_V2 if v2 else RUNS)
     done: set[tuple[str, str, int, str, float]] = set()
     if path.exists():
         with path.open() as f:
             done = {_key(r) for r in csv.DictReader(f)}
-    jobs = [j for j in _jobs(args.seeds) if j not in done]
+    jobs = [j for j in (_jobs(args.seeds, first_seed=V2_SEEDS[0]) if v2 else _jobs(args.seeds)) if j not in done]
     cache: dict[tuple[str, int], Any] = {}
     new = not path.exists()
     with path.open("a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w = csv.DictWriter(f, fieldnames=V2_FIELDS if v2 else FIELDS)
         if new:
             w.writeheader()
         for family, pair_id, seed, variant, level in tqdm(jobs, desc="dynamics score vs ground truth"):
@@ -274,12 +291,84 @@ def run(args: argparse.Namespace) -> None:
                 warnings.simplefilter("ignore")
                 rep = assess(chi, held, target, pair=pair, random_state=seed)
             assert rep.r2 is not None
-            w.writerow({"family": family, "pair": pair_id, "seed": seed, "variant": variant, "level": level,
-                        "r2_min": float(np.nanmin(rep.r2)), "r2": json.dumps([round(float(x), 5) for x in rep.r2]),
-                        "best_symmetry": rep.best_symmetry, "pairing_accuracy": rep.pairing_accuracy,
-                        "dynamics_score": rep.dynamics_score, "state_distance_ratio": rep.state_distance_ratio,
-                        "source_information": rep.source_information,
-                        "cpu_s": round(time.process_time() - t0, 3)})
+            row = {"family": family, "pair": pair_id, "seed": seed, "variant": variant, "level": level,
+                   "r2_min": float(np.nanmin(rep.r2)), "r2": json.dumps([round(float(x), 5) for x in rep.r2]),
+                   "best_symmetry": rep.best_symmetry, "pairing_accuracy": rep.pairing_accuracy,
+                   "dynamics_score": rep.dynamics_score, "state_distance_ratio": rep.state_distance_ratio,
+                   "source_information": rep.source_information}
+            if v2:
+                row.update(_dimwise_columns(rep))
+            w.writerow({**row, "cpu_s": round(time.process_time() - t0, 3)})
+            f.flush()
+
+
+def _dimwise_columns(rep: Any) -> dict[str, Any]:
+    return {"dynamics_score_dimwise": rep.dynamics_score_dimwise,
+            "dynamics_score_per_dim": json.dumps([float(x) for x in rep.dynamics_score_per_dim]),
+            "dynamics_residual_per_dim": json.dumps([float(x) for x in rep.dynamics_residual_per_dim]),
+            "dynamics_residual_random_per_dim": json.dumps([float(x) for x in rep.dynamics_residual_random_per_dim])}
+
+
+def _refit_jobs(n_seeds: int = 10) -> list[tuple[str, str, int]]:
+    """The references of every stored seed first (no fit), then the learners seed by seed."""
+    return [("reference", p, s) for p in PAIRS for s in range(10)] + \
+        [(m, p, s) for s in range(n_seeds) for m in REFIT_METHODS for p in PAIRS]
+
+
+def refit(args: argparse.Namespace) -> None:
+    """Refit stored fits (as ``bench_correspondence.run_one`` fits them; transfer efficiency not rerun)
+    and assess them with both scores; resumable; stops starting fits at ``REFIT_CPU_BUDGET``."""
+    import torch
+    from tqdm import tqdm
+
+    from gym_transfer.mapping import fit_mapping
+
+    torch.set_num_threads(1)
+    budget = float(getattr(args, "cpu_budget", REFIT_CPU_BUDGET))
+    path = OUT / FITS_V2
+    stored = {(r["pair"], r["method"], r["seed"]): r for r in load_fits(sorted(OUT.glob("runs_*.csv")))}
+    done: set[tuple[str, str, int]] = set()
+    spent = 0.0
+    if path.exists():
+        with path.open() as f:
+            for r in csv.DictReader(f):
+                done.add((r["method"], r["pair"], int(r["seed"])))
+                spent += float(r["cpu_s"])
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FITS_FIELDS)
+        if new:
+            w.writeheader()
+        for method, pair_id, seed in tqdm([j for j in _refit_jobs() if j not in done], desc="refit and rescore"):
+            if method != "reference" and spent >= budget:
+                print(f"refit: CPU budget reached ({spent:.0f} s of {budget:.0f} s); stopping before {method} "
+                      f"{pair_id} seed {seed}")
+                break
+            t0 = time.process_time()
+            pair = get_pair(pair_id)
+            tgt_env = pair.make_target()
+            source, target = pair.collect(seed)
+            held, _ = pair.collect(10_000 + seed, n_source=2000, n_target=2)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                if method == "reference":
+                    ref = pair.reference_mapping(pair.make_source(), tgt_env)
+                    assert ref is not None
+                    chi: Any = ref.fit(source, target)
+                else:
+                    chi = fit_mapping(source, target, method=method, random_state=seed)
+                rep = assess(chi, held, target, pair=pair, env=tgt_env, random_state=seed)
+            assert rep.r2 is not None
+            cpu = time.process_time() - t0
+            spent += cpu
+            old = stored.get((pair_id, method, seed), {})
+            w.writerow({"pair": pair_id, "method": method, "seed": seed, "r2_min": float(np.nanmin(rep.r2)),
+                        "r2": json.dumps([round(float(x), 5) for x in rep.r2]),
+                        "pairing_accuracy": rep.pairing_accuracy, "dynamics_score": rep.dynamics_score,
+                        "dynamics_score_dimwise": rep.dynamics_score_dimwise,
+                        "dynamics_score_per_dim": json.dumps([float(x) for x in rep.dynamics_score_per_dim]),
+                        "stored_r2_min": old.get("r2_min"), "stored_dynamics_score": old.get("dynamics_score"),
+                        "cpu_s": round(cpu, 3)})
             f.flush()
 
 
@@ -337,8 +426,32 @@ def fits_section(fits: list[dict[str, Any]], rng: np.random.Generator) -> tuple[
 def load_family(path: Path) -> list[dict[str, Any]]:
     with path.open() as f:
         return [{**r, "seed": int(r["seed"]), "level": float(r["level"]), "r2_min": _num(r["r2_min"]),
-                 "pairing_accuracy": _num(r["pairing_accuracy"]), "dynamics_score": _num(r["dynamics_score"])}
+                 "pairing_accuracy": _num(r["pairing_accuracy"]), "dynamics_score": _num(r["dynamics_score"]),
+                 **_v2_numbers(r)}
                 for r in csv.DictReader(f)]
+
+
+def _v2_numbers(r: dict[str, Any]) -> dict[str, float]:
+    """The dimension-wise scores of a v2 row (its mean column, and the max of its per-dim list); {} for v1 rows."""
+    if not r.get("dynamics_score_per_dim"):
+        return {}
+    per = np.array([math.nan if x is None else x for x in json.loads(r["dynamics_score_per_dim"])], dtype=np.float64)
+    return {"dynamics_score_dimwise": _num(r["dynamics_score_dimwise"]),
+            "dynamics_score_dimmax": float(np.nanmax(per)) if np.isfinite(per).any() else math.nan}
+
+
+def with_score(rows: list[dict[str, Any]], key: str) -> list[dict[str, Any]]:
+    """The rows with ``key``'s values in ``dynamics_score``, so that every statistic of v1 applies to another score."""
+    return [{**r, "dynamics_score": r[key]} for r in rows]
+
+
+def variant_spread(st: dict[str, Any], level: float) -> float:
+    """max ÷ min of the seed-mean score over a family's variants at one level (1 = the same score for
+    every plane or dimension, as the ground truth's ideal min R² is); NaN if fewer than 2 or a zero."""
+    sc = [v["dynamics_score"] for k, v in st["means"].items() if k[0] != "reference" and k[1] == level]
+    if len(sc) < 2 or min(sc) <= 0:
+        return math.nan
+    return float(max(sc) / min(sc))
 
 
 def family_members(rows: list[dict[str, Any]], pair: str, family: str) -> dict[tuple[str, float], list[dict[str, Any]]]:
@@ -460,6 +573,134 @@ def aggregate(args: argparse.Namespace) -> None:
         _plot(fits, rows, fam_numbers, fit_numbers)
     (OUT / "score_ranking.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+
+
+def load_refits(path: Path) -> list[dict[str, Any]]:
+    """The refit rows (``refit``), with numbers parsed and the dimension-wise max added."""
+    with path.open() as f:
+        return [{**r, "seed": int(r["seed"]), "r2_min": _num(r["r2_min"]), "pairing_accuracy": _num(r["pairing_accuracy"]),
+                 "dynamics_score": _num(r["dynamics_score"]), "stored_r2_min": _num(r["stored_r2_min"]),
+                 "stored_dynamics_score": _num(r["stored_dynamics_score"]), **_v2_numbers(r)}
+                for r in csv.DictReader(f)]
+
+
+def method_orders(fits: list[dict[str, Any]], key: str) -> dict[str, tuple[list[str], list[str]]]:
+    """Per pair: the learners (not the reference) ordered best first by mean min R², and by mean ``key``
+    (lower = better), over the fits given — table.md's literal ranking goal."""
+    out: dict[str, tuple[list[str], list[str]]] = {}
+    for pair in PAIRS:
+        ms = [m for m in REFIT_METHODS if any(r["pair"] == pair and r["method"] == m for r in fits)]
+        if len(ms) < 2:
+            continue
+        mean = {m: {q: float(np.mean([r[q] for r in fits if r["pair"] == pair and r["method"] == m]))
+                    for q in ("r2_min", key)} for m in ms}
+        out[pair] = (sorted(ms, key=lambda m: -mean[m]["r2_min"]), sorted(ms, key=lambda m: mean[m][key]))
+    return out
+
+
+def aggregate_v2() -> list[str]:
+    """score_ranking_v2.md: v1 and the dimension-wise v2 side by side on the held-out seeds, and on the refits."""
+    lines = ["# The dimension-wise dynamics score (v2) against today's (v1) (benchmarks/bench_score_ranking.py --v2)", "",
+             "Pre-registered in `score_ranking_v2_plan.md`. v1 = `dynamics_score` (the ratio of the mean residual to the "
+             "mean random-pairing residual, over all target dimensions); v2 = `dynamics_score_dimwise` (each target "
+             "dimension's residual over its own random-pairing residual, then the mean over dimensions); v2-max (the "
+             "max over dimensions) is reported beside them, not part of the verdict. Both come from the same `assess` "
+             "call (the same residuals and random pairings). ρ = Spearman of −score with min R² (best symmetry).", ""]
+    verdict: list[bool] = []
+    all_cells: list[bool] = []
+    path = OUT / RUNS_V2
+    if path.exists():
+        rows = load_family(path)
+        cpu = sum(float(r["cpu_s"]) for r in rows)
+        seeds = sorted({r["seed"] for r in rows})
+        lines += [f"## 1. Graded families at the held-out seeds {seeds} ({len(rows)} assessments, {cpu:.0f} CPU-s)", "",
+                  "The families and levels of `score_ranking_plan.md` (seeds 0–2 there; their v1 results were seen "
+                  "before v2 was defined, so those seeds are not held out). Spread = max ÷ min of the score over the "
+                  "family's variants (planes, dimensions) at one level, where the ground truth's ideal min R² is the "
+                  "same for all (1 = no dependence on which dimension is corrupted): at 20° / p = 0.2 and at 10° / "
+                  "p = 0.1. (c) flip: doubtful premise (CartPole's states are not a symmetric box, so the reflection "
+                  "also moves the mapped distribution; reported, not counted).", "",
+                  "| pair | family | mappings | ρ v1 | ρ v2 (criterion ≥ 0.9) | ρ v2-max | ρ per seed v1 / v2 | "
+                  "monotone v1 / v2 | spread at 20° or 0.2: v1 / v2 | spread at 10° or 0.1: v1 / v2 | "
+                  "one threshold R² ≥ 0.9: misclassified v1 / v2 |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for pair in PAIRS:
+            for family in ("rotation", "flip"):
+                if not family_members(rows, pair, family):
+                    continue
+                st = {k: family_stats(with_score(rows, k), pair, family) for k in SCORES}
+                v1, v2, vm = st["dynamics_score"], st["dynamics_score_dimwise"], st["dynamics_score_dimmax"]
+                doubtful = pair == "cartpole-to-psu" and family == "flip"
+                all_cells.append(v2["rho_r2"] >= RHO_CRITERION)
+                if not doubtful:
+                    verdict.append(v2["rho_r2"] >= RHO_CRITERION)
+                l20, l10 = (20.0, 10.0) if family == "rotation" else (0.2, 0.1)
+                lines.append(
+                    f"| {PAIR_LABELS[pair]} | {family}{' (doubtful premise)' if doubtful else ''} | {v1['n_mappings']} | "
+                    f"{v1['rho_r2']:+.3f} | **{v2['rho_r2']:+.3f}** | {vm['rho_r2']:+.3f} | "
+                    + ", ".join(f"{x:+.2f}" for x in v1["per_seed"]) + " / "
+                    + ", ".join(f"{x:+.2f}" for x in v2["per_seed"])
+                    + f" | {v1['monotone'][0]}/{v1['monotone'][1]} / {v2['monotone'][0]}/{v2['monotone'][1]} | "
+                    f"{variant_spread(v1, l20):.3g} / {variant_spread(v2, l20):.3g} | "
+                    f"{variant_spread(v1, l10):.3g} / {variant_spread(v2, l10):.3g} | "
+                    f"{v1['sep']['n_wrong']} / {v2['sep']['n_wrong']} of {v1['sep']['n']} |")
+        lines += [""]
+    fpath = OUT / FITS_V2
+    sep_ok: bool | None = None
+    if fpath.exists():
+        fits = load_refits(fpath)
+        cpu = sum(float(r["cpu_s"]) for r in fits)
+        learned = [r for r in fits if r["method"] != "reference"]
+        same = [r for r in learned if r["stored_dynamics_score"] == r["dynamics_score"]]
+        lines += [f"## 2. Stored fits, refit and rescored ({len(fits)} fits, {cpu:.0f} CPU-s)", "",
+                  "The stored fits' mappings were not kept, so v2 needs a refit (`bench_correspondence.run_one`'s fit "
+                  f"and assessment, seeds and samples; transfer efficiency not rerun). {len(learned)} learner fits "
+                  f"(seed by seed, until the refit budget of {REFIT_CPU_BUDGET:.0f} CPU-s) and the reference of every "
+                  f"seed. The refit reproduces the stored v1 score exactly in {len(same)} of {len(learned)} learner "
+                  "fits (the rest: see the table).", "",
+                  "| pair | method | seed | min R² (stored) | v1 (stored) | v2 | v2-max |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for r in learned:
+            lines.append(f"| {PAIR_LABELS[r['pair']]} | {METHOD_LABELS[r['method']]} | {r['seed']} | "
+                         f"{r['r2_min']:.4f} ({r['stored_r2_min']:.4f}) | {r['dynamics_score']:.3g} "
+                         f"({r['stored_dynamics_score']:.3g}) | {r['dynamics_score_dimwise']:.3g} | "
+                         f"{r['dynamics_score_dimmax']:.3g} |")
+        ref = [r for r in fits if r["method"] == "reference"]
+        if ref:
+            lines.append(f"| (a)–(c) | reference, {len(ref)} fits | 0–9 | "
+                         f"{min(r['r2_min'] for r in ref):.4f} (lowest) | ≤ {max(r['dynamics_score'] for r in ref):.2g} | "
+                         f"≤ {max(r['dynamics_score_dimwise'] for r in ref):.2g} | "
+                         f"≤ {max(r['dynamics_score_dimmax'] for r in ref):.2g} |")
+        good = np.array([r["r2_min"] >= R2_GOAL for r in fits])
+        lines += ["", "| score | fits | ρ(−score, min R²) pooled | one threshold: misclassified | largest with a "
+                  "correspondence | smallest without |", "| --- | --- | --- | --- | --- | --- |"]
+        for k in SCORES:
+            sc = np.array([r[k] for r in fits], dtype=np.float64)
+            sep = separation(sc, good)
+            if k == "dynamics_score_dimwise":
+                sep_ok = sep["n_wrong"] == 0
+            lines.append(f"| {SCORES[k]} | {len(fits)} | {agreement(sc, np.array([r['r2_min'] for r in fits])):+.2f} | "
+                         f"{sep['n_wrong']} of {sep['n']} | {sep['max_with']:.2g} | {sep['min_without']:.2g} |")
+        orders = {k: method_orders(learned, k) for k in ("dynamics_score", "dynamics_score_dimwise")}
+        if orders["dynamics_score"]:
+            lines += ["", "Literal goal on these refits only (seeds " + ", ".join(
+                str(s) for s in sorted({r["seed"] for r in learned})) + "; table.md uses 10 seeds' means): the "
+                "learners' order by mean min R² and by mean score, best first.", "",
+                "| pair | by min R² | by v1 | by v2 | v1 = R² | v2 = R² |", "| --- | --- | --- | --- | --- | --- |"]
+            for pair, (by_r2, by_v1) in orders["dynamics_score"].items():
+                by_v2 = orders["dynamics_score_dimwise"][pair][1]
+                lines.append(f"| {PAIR_LABELS[pair]} | {' > '.join(by_r2)} | {' > '.join(by_v1)} | {' > '.join(by_v2)} | "
+                             f"{'yes' if by_r2 == by_v1 else 'no'} | {'yes' if by_r2 == by_v2 else 'no'} |")
+        lines += [""]
+    if verdict:
+        met = all(verdict) and sep_ok is not False
+        lines += [f"**Pre-registered verdict**: v2's ρ(−score, min R²) ≥ {RHO_CRITERION} in {sum(verdict)} of "
+                  f"{len(verdict)} counted cells ({sum(all_cells)} of {len(all_cells)} with (c) flip); separation of "
+                  "the rescored fits "
+                  + ("not measured" if sep_ok is None else ("0 wrong" if sep_ok else "not clean"))
+                  + f": the criterion is **{'met' if met else 'not met'}**.", ""]
+    (OUT / "score_ranking_v2.md").write_text("\n".join(lines) + "\n")
+    return lines
 
 
 def summary_lines(out: Path) -> list[str]:
@@ -590,9 +831,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--fits", action="store_true", help="print part 1 (the stored fits) only")
     ap.add_argument("--aggregate", action="store_true", help="write score_ranking.md and score_ranking.png")
     ap.add_argument("--out", default=str(OUT), help="results folder (default results/mapping)")
+    ap.add_argument("--v2", action="store_true", help=f"the families at the held-out seeds {V2_SEEDS} with the "
+                    f"dimension-wise score (to {RUNS_V2}); with --aggregate: write score_ranking_v2.md only")
+    ap.add_argument("--refit", action="store_true", help=f"refit and rescore stored fits (to {FITS_V2})")
+    ap.add_argument("--cpu-budget", type=float, default=REFIT_CPU_BUDGET, help="--refit: CPU-s before no new fit")
     args = ap.parse_args(argv)
     OUT = Path(args.out)
-    if args.fits:
+    if args.aggregate and args.v2:
+        print("\n".join(aggregate_v2()))
+    elif args.refit:
+        OUT.mkdir(parents=True, exist_ok=True)
+        refit(args)
+    elif args.fits:
         lines, _ = fits_section(load_fits(sorted(OUT.glob("runs_*.csv"))), np.random.default_rng(0))
         print("\n".join(lines))
     elif args.aggregate:

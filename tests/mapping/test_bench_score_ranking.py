@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import csv
 import importlib.util
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -221,3 +222,67 @@ def test_run_and_aggregate_end_to_end(tmp_path: Path, monkeypatch: pytest.Monkey
     assert "| (a) PSU → PSU | 9 | +" in text and "0 of 9" in text
     assert "| (a) PSU → PSU | rotation | 2 |" in text
     assert (tmp_path / "score_ranking.png").stat().st_size > 10_000
+
+
+# ----------------------------------------------- the dimension-wise score (v2)
+def test_v2_numbers_parse_the_mean_column_and_take_the_max_of_the_per_dim_list() -> None:
+    got = bs._v2_numbers({"dynamics_score_dimwise": "0.25", "dynamics_score_per_dim": "[0.1, 0.7, null, 0.2]"})
+    assert got == {"dynamics_score_dimwise": 0.25, "dynamics_score_dimmax": 0.7}
+    assert bs._v2_numbers({"dynamics_score": "0.3"}) == {}  # a v1 row has no v2 numbers
+
+
+def test_with_score_swaps_the_score_and_leaves_the_rows_alone() -> None:
+    rows = [{**_row("rotation", 0, "0-1", 5.0, 0.3, 0.9, 0.9), "dynamics_score_dimwise": 0.05}]
+    swapped = bs.with_score(rows, "dynamics_score_dimwise")
+    assert swapped[0]["dynamics_score"] == 0.05 and rows[0]["dynamics_score"] == 0.3
+    # the v1 statistics then rank by the other score: here v2 reverses v1's order of two variants
+    rows = [{**_row("reference", 0, "", 0.0, 0.0, 1.0, 1.0), "dynamics_score_dimwise": 0.0}]
+    for v, s1, s2 in (("0-1", 0.8, 0.02), ("2-3", 0.05, 0.04)):
+        for lv, k in ((5.0, 1.0), (20.0, 4.0)):
+            rows.append({**_row("rotation", 0, v, lv, s1 * k, 1.0 - lv / 100, 1.0), "dynamics_score_dimwise": s2 * k})
+    v1 = bs.family_stats(rows, "psu-to-psu", "rotation")
+    v2 = bs.family_stats(bs.with_score(rows, "dynamics_score_dimwise"), "psu-to-psu", "rotation")
+    assert v1["rho_r2"] < 0.8 and v2["rho_r2"] > 0.9
+
+
+def test_variant_spread_is_max_over_min_at_one_level_without_the_reference() -> None:
+    st = {"means": {("reference", 0.0): {"dynamics_score": 0.0}, ("0-1", 20.0): {"dynamics_score": 0.8},
+                    ("0-2", 20.0): {"dynamics_score": 0.05}, ("1-2", 20.0): {"dynamics_score": 0.1},
+                    ("0-1", 5.0): {"dynamics_score": 0.3}}}
+    assert bs.variant_spread(st, 20.0) == pytest.approx(16.0)
+    assert math.isnan(bs.variant_spread(st, 5.0))  # one variant: no spread
+    assert math.isnan(bs.variant_spread(st, 90.0))
+
+
+def test_method_orders_rank_by_mean_over_seeds_best_first() -> None:
+    fits = [{"pair": "psu-to-psu", "method": m, "seed": s, "r2_min": r2, "v": v}
+            for m, s, r2, v in (("paper", 0, -0.5, 0.2), ("paper", 1, -0.9, 0.2), ("gromov-wasserstein", 0, -1.0, 0.3),
+                                ("gromov-wasserstein", 1, 0.0, 0.05), ("dynamics", 0, 0.99, 1e-6))]
+    by_r2, by_v = bs.method_orders(fits, "v")["psu-to-psu"]
+    assert by_r2 == ["dynamics", "gromov-wasserstein", "paper"]  # −0.5 > −0.7
+    assert by_v == ["dynamics", "gromov-wasserstein", "paper"]  # 0.175 < 0.2: means, not the seed-0 values
+    assert "cartpole-to-psu" not in bs.method_orders(fits, "v")
+
+
+def test_v2_run_refit_and_aggregate_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two real assessments in v2 mode (extra columns, v1's file untouched), two reference refits, then
+    score_ranking_v2.md."""
+    monkeypatch.setattr(bs, "OUT", tmp_path)
+    jobs = [("reference", "psu-to-psu", 7, "", 0.0), ("rotation", "psu-to-psu", 7, "0-2", 90.0)]
+    monkeypatch.setattr(bs, "_jobs", lambda seeds, first_seed=0: jobs)
+    bs.run(argparse.Namespace(seeds=1, v2=True))
+    assert not (tmp_path / bs.RUNS).exists()
+    with (tmp_path / bs.RUNS_V2).open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == bs.V2_FIELDS and len(rows) == 2
+    per = np.array(json.loads(rows[1]["dynamics_score_per_dim"]))
+    assert float(rows[1]["dynamics_score_dimwise"]) == pytest.approx(per.mean())
+    assert float(rows[0]["dynamics_score_dimwise"]) < 1e-12 < 0.01 < float(rows[1]["dynamics_score_dimwise"])
+    monkeypatch.setattr(bs, "_refit_jobs", lambda: [("reference", "psu-to-psu", 0), ("reference", "psu-to-psu", 1)])
+    bs.refit(argparse.Namespace(cpu_budget=0.0))  # references are not fits: the budget does not stop them
+    fits = bs.load_refits(tmp_path / bs.FITS_V2)
+    assert [r["seed"] for r in fits] == [0, 1] and all(r["dynamics_score_dimwise"] < 1e-12 for r in fits)
+    text = "\n".join(bs.aggregate_v2())
+    assert (tmp_path / "score_ranking_v2.md").read_text() == text + "\n"
+    assert "| (a) PSU → PSU | rotation | 2 |" in text and "(a)–(c) | reference, 2 fits" in text
+    assert "criterion is **not met**" in text  # 2 mappings cannot give ρ ≥ 0.9 in every cell
