@@ -146,11 +146,11 @@ def check_array(
         if not np.all(np.isfinite(a)):
             raise ValueError(f"array {key!r} has non-finite entries (NaN or inf)")
     if a.size and positive and not np.all(a > 0):
-        raise ValueError(f"array {key!r} must be > 0 everywhere; its minimum is {a.min()!r}")
+        raise ValueError(f"array {key!r} must be > 0 everywhere; its minimum is {a.min().item()!r}")
     if a.size and low is not None and a.min() < low:
-        raise ValueError(f"array {key!r} must be >= {low}; its minimum is {a.min()!r}")
+        raise ValueError(f"array {key!r} must be >= {low}; its minimum is {a.min().item()!r}")
     if a.size and high is not None and a.max() > high:
-        raise ValueError(f"array {key!r} must be <= {high}; its maximum is {a.max()!r}")
+        raise ValueError(f"array {key!r} must be <= {high}; its maximum is {a.max().item()!r}")
     return a
 
 
