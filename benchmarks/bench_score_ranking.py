@@ -32,6 +32,14 @@ Commands (the second is resumable: rows go to ``score_ranking_runs.csv`` as they
     .venv/bin/python benchmarks/bench_score_ranking.py --fits        # part 1 only, seconds
     nice -n 10 .venv/bin/python benchmarks/bench_score_ranking.py --seeds 3
     .venv/bin/python benchmarks/bench_score_ranking.py --aggregate   # score_ranking.md / .png
+
+3. **The dimension-wise score (v2, an option of ``assess``; pre-registered in
+   ``results/mapping/score_ranking_v2_plan.md``)** beside today's, on the families at the
+   held-out seeds 3–5 and on stored fits refit seed by seed under a CPU budget::
+
+    nice -n 10 .venv/bin/python benchmarks/bench_score_ranking.py --v2 --seeds 3
+    nice -n 10 .venv/bin/python benchmarks/bench_score_ranking.py --refit
+    .venv/bin/python benchmarks/bench_score_ranking.py --aggregate --v2   # score_ranking_v2.md / .png
 """
 
 from __future__ import annotations
@@ -598,6 +606,42 @@ def method_orders(fits: list[dict[str, Any]], key: str) -> dict[str, tuple[list[
     return out
 
 
+#: The (c) flip family's premise (a reflection keeps the mapped distribution) fails on CartPole's states.
+DOUBTFUL_CELL = ("cartpole-to-psu", "flip")
+
+
+def v2_cells(rows: list[dict[str, Any]]) -> list[tuple[str, str, dict[str, dict[str, Any]]]]:
+    """Per (pair, family) present in ``rows``: :func:`family_stats` under each score of ``SCORES``."""
+    return [(pair, family, {k: family_stats(with_score(rows, k), pair, family) for k in SCORES})
+            for pair in PAIRS for family in ("rotation", "flip") if family_members(rows, pair, family)]
+
+
+def v2_summary(out: Path) -> list[str]:
+    """One bullet for table.md's ranking section (empty without the v2 runs)."""
+    path = out / RUNS_V2
+    if not path.exists():
+        return []
+    cells = v2_cells(load_family(path))
+    counted = [st["dynamics_score_dimwise"]["rho_r2"] >= RHO_CRITERION for p, f, st in cells if (p, f) != DOUBTFUL_CELL]
+    seeds = sorted({r["seed"] for r in load_family(path)})
+    text = ("- **A dimension-wise variant** (v2, an option: each target dimension's residual over its own random-pairing "
+            "residual, mean over dimensions; pre-registered in `score_ranking_v2_plan.md`, held-out seeds "
+            + ", ".join(map(str, seeds)) + "): ρ(−score, min R²) v1 → v2 "
+            + ", ".join(f"{PAIR_LABELS[p][:3]} {f} {st['dynamics_score']['rho_r2']:+.2f} → "
+                        f"{st['dynamics_score_dimwise']['rho_r2']:+.2f}" for p, f, st in cells)
+            + f"; v2 ≥ {RHO_CRITERION} in {sum(counted)} of {len(counted)} counted cells ((c) flip: doubtful premise)")
+    fpath = out / FITS_V2
+    if fpath.exists():
+        fits = load_refits(fpath)
+        good = np.array([r["r2_min"] >= R2_GOAL for r in fits])
+        s1 = separation(np.array([r["dynamics_score"] for r in fits]), good)
+        s2 = separation(np.array([r["dynamics_score_dimwise"] for r in fits]), good)
+        text += (f"; on {len(fits)} refit stored fits one threshold misclassifies {s1['n_wrong']} (v1) / "
+                 f"{s2['n_wrong']} (v2)")
+    ok = all(counted) and (not fpath.exists() or s2["n_wrong"] == 0)
+    return [text + f": the pre-registered criterion is **{'met' if ok else 'not met'}**. Details: `score_ranking_v2.md`."]
+
+
 def aggregate_v2() -> list[str]:
     """score_ranking_v2.md: v1 and the dimension-wise v2 side by side on the held-out seeds, and on the refits."""
     lines = ["# The dimension-wise dynamics score (v2) against today's (v1) (benchmarks/bench_score_ranking.py --v2)", "",
@@ -624,27 +668,24 @@ def aggregate_v2() -> list[str]:
                   "monotone v1 / v2 | spread at 20° or 0.2: v1 / v2 | spread at 10° or 0.1: v1 / v2 | "
                   "one threshold R² ≥ 0.9: misclassified v1 / v2 |",
                   "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-        for pair in PAIRS:
-            for family in ("rotation", "flip"):
-                if not family_members(rows, pair, family):
-                    continue
-                st = {k: family_stats(with_score(rows, k), pair, family) for k in SCORES}
-                v1, v2, vm = st["dynamics_score"], st["dynamics_score_dimwise"], st["dynamics_score_dimmax"]
-                doubtful = pair == "cartpole-to-psu" and family == "flip"
-                all_cells.append(v2["rho_r2"] >= RHO_CRITERION)
-                if not doubtful:
-                    verdict.append(v2["rho_r2"] >= RHO_CRITERION)
-                l20, l10 = (20.0, 10.0) if family == "rotation" else (0.2, 0.1)
-                lines.append(
-                    f"| {PAIR_LABELS[pair]} | {family}{' (doubtful premise)' if doubtful else ''} | {v1['n_mappings']} | "
-                    f"{v1['rho_r2']:+.3f} | **{v2['rho_r2']:+.3f}** | {vm['rho_r2']:+.3f} | "
-                    + ", ".join(f"{x:+.2f}" for x in v1["per_seed"]) + " / "
-                    + ", ".join(f"{x:+.2f}" for x in v2["per_seed"])
-                    + f" | {v1['monotone'][0]}/{v1['monotone'][1]} / {v2['monotone'][0]}/{v2['monotone'][1]} | "
-                    f"{variant_spread(v1, l20):.3g} / {variant_spread(v2, l20):.3g} | "
-                    f"{variant_spread(v1, l10):.3g} / {variant_spread(v2, l10):.3g} | "
-                    f"{v1['sep']['n_wrong']} / {v2['sep']['n_wrong']} of {v1['sep']['n']} |")
-        lines += [""]
+        for pair, family, st in v2_cells(rows):
+            v1, v2, vm = st["dynamics_score"], st["dynamics_score_dimwise"], st["dynamics_score_dimmax"]
+            doubtful = (pair, family) == DOUBTFUL_CELL
+            all_cells.append(v2["rho_r2"] >= RHO_CRITERION)
+            if not doubtful:
+                verdict.append(v2["rho_r2"] >= RHO_CRITERION)
+            l20, l10 = (20.0, 10.0) if family == "rotation" else (0.2, 0.1)
+            lines.append(
+                f"| {PAIR_LABELS[pair]} | {family}{' (doubtful premise)' if doubtful else ''} | {v1['n_mappings']} | "
+                f"{v1['rho_r2']:+.3f} | **{v2['rho_r2']:+.3f}** | {vm['rho_r2']:+.3f} | "
+                + ", ".join(f"{x:+.2f}" for x in v1["per_seed"]) + " / "
+                + ", ".join(f"{x:+.2f}" for x in v2["per_seed"])
+                + f" | {v1['monotone'][0]}/{v1['monotone'][1]} / {v2['monotone'][0]}/{v2['monotone'][1]} | "
+                f"{variant_spread(v1, l20):.3g} / {variant_spread(v2, l20):.3g} | "
+                f"{variant_spread(v1, l10):.3g} / {variant_spread(v2, l10):.3g} | "
+                f"{v1['sep']['n_wrong']} / {v2['sep']['n_wrong']} of {v1['sep']['n']} |")
+        lines += ["![v1 and v2 against the ground truth](score_ranking_v2.png)", ""]
+        _plot_v2(rows)
     fpath = OUT / FITS_V2
     sep_ok: bool | None = None
     if fpath.exists():
@@ -657,7 +698,7 @@ def aggregate_v2() -> list[str]:
                   f"and assessment, seeds and samples; transfer efficiency not rerun). {len(learned)} learner fits "
                   f"(seed by seed, until the refit budget of {REFIT_CPU_BUDGET:.0f} CPU-s) and the reference of every "
                   f"seed. The refit reproduces the stored v1 score exactly in {len(same)} of {len(learned)} learner "
-                  "fits (the rest: see the table).", "",
+                  "fits" + ("." if len(same) == len(learned) else " (the others: see the table)."), "",
                   "| pair | method | seed | min R² (stored) | v1 (stored) | v2 | v2-max |",
                   "| --- | --- | --- | --- | --- | --- | --- |"]
         for r in learned:
@@ -743,7 +784,7 @@ def summary_lines(out: Path) -> list[str]:
             f"{sum(st['monotone'][1] for *_, st in cells)} (variant, seed) series; across variants its scale "
             "depends on which dimensions are corrupted, so it orders mappings of one kind by quality but not "
             "every mapping against every other. Details: `score_ranking.md`, `score_ranking.png`.")
-    return lines
+    return lines + v2_summary(out)
 
 
 def _plot(fits: list[dict[str, Any]], rows: list[dict[str, Any]], fam: dict[tuple[str, str], dict[str, Any]],
@@ -820,6 +861,58 @@ def _plot(fits: list[dict[str, Any]], rows: list[dict[str, Any]], fam: dict[tupl
                  f"({floor_x:g}, {floor_y:g}).", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(OUT / "score_ranking.png", dpi=110)
+    plt.close(fig)
+
+
+def _plot_v2(rows: list[dict[str, Any]]) -> None:
+    """v1 (top) and v2 (bottom) against 1 − min R² on the held-out seeds' families, per pair; the
+    rotations whose plane holds the cart position x (the slow dimension) apart from the others."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    floor_x, floor_y = 1e-5, 1e-8
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), sharex=True, sharey=True)
+    cells = {(p, f): st for p, f, st in v2_cells(rows)}
+    xdim = {"psu-to-psu": 0, "cartpole-to-psu": 0, "psu-to-psu-transformed": 1}  # (b): x is observation o1
+    for r, (key, name) in enumerate((("dynamics_score", "v1: today's dynamics score"),
+                                     ("dynamics_score_dimwise", "v2: dimension-wise (mean of per-dim ratios)"))):
+        for c, pair in enumerate(PAIRS):
+            ax = axes[r, c]
+            rho = []
+            for family in ("rotation", "flip"):
+                st = cells.get((pair, family))
+                if st is None:
+                    continue
+                m = st[key]["means"]
+                rho.append(f"{family} {st[key]['rho_r2']:+.2f}")
+                ks = [k for k in m if k[0] != "reference"]
+                groups = ([("rotation, plane with x", "tab:purple", "o",
+                            [k for k in ks if str(xdim[pair]) in k[0].split("-")]),
+                           ("rotation, plane without x", "tab:orange", "s",
+                            [k for k in ks if str(xdim[pair]) not in k[0].split("-")])]
+                          if family == "rotation" else [("flip (one dim reflected on a share p)", "tab:green", "^", ks)])
+                for label, col, mk, kk in groups:
+                    x = np.maximum(1.0 - np.array([m[k]["r2_min"] for k in kk]), floor_x)
+                    y = np.maximum(np.array([m[k]["dynamics_score"] for k in kk]), floor_y)
+                    ax.scatter(x, y, s=22, marker=mk, color=col, alpha=0.7, label=label, zorder=3)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.axvline(1 - R2_GOAL, color="tab:red", lw=0.8, ls="--")
+            ax.grid(alpha=0.3)
+            ax.set_title(f"{PAIR_LABELS[pair]} — {name}\nρ(−score, min R²): " + ", ".join(rho)
+                         + ("  ((c) flip: doubtful premise)" if pair == "cartpole-to-psu" else ""), fontsize=9)
+            if c == 0:
+                ax.set_ylabel(f"{name.split(':')[0]} score (log; 1 = random pairing)", fontsize=9)
+            if r == 1:
+                ax.set_xlabel("ground truth: 1 − min R² (log; dashed = the goal R² 0.9)", fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Held-out seeds " + ", ".join(map(str, sorted({r["seed"] for r in rows}))) + ": the reference "
+                 "corrupted by a known amount, each point a mapping (mean over the seeds). Pre-registered: ρ ≥ "
+                 f"{RHO_CRITERION} in every cell.", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(OUT / "score_ranking_v2.png", dpi=110)
     plt.close(fig)
 
 

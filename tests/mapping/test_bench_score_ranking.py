@@ -286,3 +286,7 @@ def test_v2_run_refit_and_aggregate_end_to_end(tmp_path: Path, monkeypatch: pyte
     assert (tmp_path / "score_ranking_v2.md").read_text() == text + "\n"
     assert "| (a) PSU → PSU | rotation | 2 |" in text and "(a)–(c) | reference, 2 fits" in text
     assert "criterion is **not met**" in text  # 2 mappings cannot give ρ ≥ 0.9 in every cell
+    bullet = bs.v2_summary(tmp_path)
+    assert len(bullet) == 1 and "(a) rotation " in bullet[0] and "on 2 refit stored fits" in bullet[0]
+    assert "misclassifies 0 (v1) / 0 (v2)" in bullet[0] and "**not met**" in bullet[0]
+    assert bs.v2_summary(tmp_path / "elsewhere") == []
