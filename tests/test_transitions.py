@@ -550,3 +550,145 @@ def test_no_progress_bar_unless_asked(capsys) -> None:  # noqa: ANN001
     assert capsys.readouterr().err == ""
     collect_transitions(env, 5, seed=0, progress=True)
     assert "collect episodes" in capsys.readouterr().err
+
+
+class _StateEnv(gym.Env):
+    """A minimal env without a spec whose reset takes ``options={"state": s}`` and starts at
+    ``s * (1 + rel) + offset``; its steps add ``noise`` from the env's own seeded RNG."""
+
+    observation_space = gym.spaces.Box(-10.0, 10.0, (2,), dtype=np.float64)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self, noise: float = 0.0, rel: float = 0.0, offset: float = 0.0) -> None:
+        self.noise, self.rel, self.offset = noise, rel, offset
+        self.s = np.zeros(2)
+
+    def reset(self, *, seed=None, options=None):  # noqa: ANN001, ANN201
+        super().reset(seed=seed)
+        if options and "state" in options:
+            self.s = np.asarray(options["state"], dtype=np.float64) * (1 + self.rel) + self.offset
+        else:
+            self.s = self.np_random.uniform(-1, 1, 2)
+        return self.s.copy(), {}
+
+    def step(self, action):  # noqa: ANN001, ANN201
+        self.s = self.s + 0.1 * (action - 0.5) + self.noise * self.np_random.normal(size=2)
+        return self.s.copy(), float(action), False, False, {}
+
+
+class _NoOptionsEnv(_StateEnv):
+    def reset(self, *, seed=None):  # noqa: ANN001, ANN201
+        return super().reset(seed=seed)
+
+
+def test_uniform_with_one_bound_given_takes_the_other_from_the_env() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    env_low, env_high = env.unwrapped.sampling_bounds
+    t = collect_transitions(env, 300, seed=0, states="uniform", low=[0.0, 0.05])
+    assert np.all(t.obs >= [0.0, 0.05]) and np.all(t.obs <= env_high) and t.obs[:, 0].max() > 0.45
+    t = collect_transitions(env, 300, seed=0, states="uniform", high=[-1.0, -0.05])
+    assert np.all(t.obs >= env_low) and np.all(t.obs <= [-1.0, -0.05]) and t.obs[:, 0].min() < -1.15
+
+
+def test_uniform_bounds_of_the_wrong_shape_are_refused_exactly() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    msg = ("The 'low/high' parameter of collect_transitions must be finite arrays of shape (2,) with low <= high. "
+           "Got (array([-0.6]), array([-0.4 ,  0.01])) instead.")
+    with pytest.raises(ValueError, match=_exact(msg)):  # (1,) would broadcast: it must not
+        collect_transitions(env, 3, states="uniform", low=[-0.6], high=[-0.4, 0.01])
+    with pytest.raises(ValueError, match=r"must be finite arrays of shape \(2,\) with low <= high\. Got \(array\("):
+        collect_transitions(env, 3, states="uniform", low=[-0.6, 0.0], high=[-0.4])
+
+
+def test_a_box_flat_in_one_dimension_is_accepted() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    t = collect_transitions(env, 50, seed=0, states="uniform", low=[-0.6, 0.0], high=[-0.4, 0.0])
+    assert np.all(t.obs[:, 1] == 0.0) and np.ptp(t.obs[:, 0]) > 0.1  # low <= high, not <
+
+
+def test_uniform_collection_of_a_stochastic_env_is_seeded() -> None:
+    # the env's own RNG (its step noise) is seeded by the first reset, in uniform mode too
+    a, b, c = (collect_transitions(_StateEnv(noise=0.1), 20, seed=s, states="uniform", low=[-1, -1], high=[1, 1])
+               for s in (3, 3, 4))
+    assert a == b and a != c and a.env_id is None  # an env without a spec has no id
+    steps = a.next_obs - a.obs - 0.1 * (a.actions[:, None] - 0.5)
+    assert 0.05 < steps.std() < 0.2  # the noise is there
+
+
+def test_uniform_with_a_reset_that_takes_no_options_is_refused_exactly() -> None:
+    msg = ("states='uniform' needs an env whose reset accepts options={'state': ...}; _NoOptionsEnv does not.")
+    with pytest.raises(TypeError, match=_exact(msg)):
+        collect_transitions(_NoOptionsEnv(), 3, seed=0, states="uniform", low=[-1, -1], high=[1, 1])
+
+
+def test_an_env_that_ignores_the_state_is_refused_at_the_first_draw_exactly() -> None:
+    low, high = [1.0] * 4, [2.0] * 4
+    asked = np.random.default_rng(0).uniform(low, high)  # the first state drawn for seed=0
+    ref = gym.make("CartPole-v1")
+    ref.reset(seed=0)
+    started = ref.reset(options={"state": asked})[0]  # CartPole's own start instead
+    msg = (f"states='uniform' needs an env whose reset accepts options={{'state': ...}}; CartPoleEnv ignored it "
+           f"(asked for {asked.tolist()}, started at {np.asarray(started).tolist()}).")
+    with pytest.raises(TypeError, match=_exact(msg)):
+        collect_transitions(gym.make("CartPole-v1"), 10, seed=0, states="uniform", low=low, high=high)
+
+
+@pytest.mark.parametrize(("rel", "offset", "taken"), [
+    (0.0, 5e-7, True),  # within atol=1e-6 of a state near 0
+    (3e-6, 0.0, False),  # beyond rtol=1e-6 (float32 rounding is 6e-8)
+    (0.0, 0.5, False),  # another start altogether
+])
+def test_the_state_check_tolerance(rel: float, offset: float, taken: bool) -> None:
+    env = _StateEnv(rel=rel, offset=offset)
+    kwargs = {"seed": 0, "states": "uniform", "low": [0.5, -1e-3], "high": [1.0, 1e-3]}
+    if taken:
+        t = collect_transitions(env, 5, **kwargs)
+        assert len(t) == 5
+    else:
+        with pytest.raises(TypeError, match=r"_StateEnv ignored it \(asked for"):
+            collect_transitions(env, 5, **kwargs)
+
+
+def test_uniform_gives_the_policy_the_drawn_state() -> None:
+    env = gym.make("gym_transfer/MountainCar-v0")
+    t = collect_transitions(env, 80, seed=0, states="uniform", policy=lambda obs: 0 if obs[1] < 0 else 2)
+    np.testing.assert_array_equal(t.actions, np.where(t.obs[:, 1] < 0, 0, 2))
+    assert 0 < np.count_nonzero(t.actions == 2) < 80
+
+
+@pytest.mark.parametrize("states", ["episodes", "uniform"])
+@pytest.mark.parametrize("progress", [False, True])
+def test_the_progress_bar_counts_each_transition_once(monkeypatch, states: str, progress: bool) -> None:  # noqa: ANN001
+    import gym_transfer.transitions as module
+
+    bars = []
+
+    class Bar:
+        def __init__(self, **kwargs) -> None:  # noqa: ANN003
+            self.kwargs, self.updates, self.closed = kwargs, [], False
+            bars.append(self)
+
+        def update(self, k) -> None:  # noqa: ANN001
+            self.updates.append(k)
+
+        def close(self) -> None:
+            self.closed = True
+
+    monkeypatch.setattr(module, "tqdm", Bar)
+    collect_transitions(gym.make("gym_transfer/MountainCar-v0"), 7, seed=0, states=states, progress=progress)
+    (bar,) = bars
+    assert bar.kwargs == {"total": 7, "desc": f"collect {states}", "disable": not progress, "leave": False}
+    assert bar.updates == [1] * 7 and bar.closed
+
+
+def test_generator_seeds_give_the_env_seeds_from_a_wide_range() -> None:
+    # a Generator seed supplies the env's first reset seed: 40 generators, 40 different starts
+    env = gym.make("gym_transfer/MountainCar-v0")
+    starts = {collect_transitions(env, 1, seed=np.random.default_rng(k)).obs[0, 0] for k in range(40)}
+    assert len(starts) == 40
+
+
+def test_boolean_actions_are_refused_exactly() -> None:
+    with pytest.raises(TypeError, match=_exact(
+            "The 'actions' parameter of Transitions must be integer action indices. Got 'dtype bool' instead.")):
+        Transitions(**_kwargs(actions=[True, False]))
