@@ -692,3 +692,39 @@ def test_boolean_actions_are_refused_exactly() -> None:
     with pytest.raises(TypeError, match=_exact(
             "The 'actions' parameter of Transitions must be integer action indices. Got 'dtype bool' instead.")):
         Transitions(**_kwargs(actions=[True, False]))
+
+
+def test_every_input_array_is_copied_and_the_callers_stay_writable() -> None:
+    given = {"obs": np.zeros((2, 2)), "actions": np.array([0, 1], dtype=np.int64), "rewards": np.zeros(2),
+             "next_obs": np.zeros((2, 2)), "terminated": np.array([False, True]),
+             "truncated": np.array([False, False]), "action_values": np.array([-1.0, 1.0])}
+    t = Transitions(**given)
+    for name, arr in given.items():
+        assert arr.flags.writeable, name  # the read-only flag is set on the copy only
+        assert not np.shares_memory(getattr(t, name), arr), name
+
+
+def test_integral_float_actions_and_0_1_flags_are_converted() -> None:
+    for actions in ([0.0, 1.0], np.array([0.0, 1.0], dtype=np.float32), np.array([0, 1], dtype=np.int32)):
+        t = Transitions(**_kwargs(actions=actions))
+        assert t.actions.dtype == np.int64 and t.actions.tolist() == [0, 1], actions
+    t = Transitions(**_kwargs(terminated=[0, 1], truncated=np.array([1, 0], dtype=np.uint8)))
+    assert t.terminated.dtype == t.truncated.dtype == np.bool_
+    assert t.terminated.tolist() == [False, True] and t.truncated.tolist() == [True, False]
+    with pytest.raises(ValueError, match=_exact(
+            "The 'truncated' parameter of Transitions must be booleans. Got 'values [0 1 2 3 4]' instead.")):
+        Transitions(**_kwargs(truncated=[6, 5, 4, 3, 2, 1, 0]))  # the first five distinct values
+
+
+def test_scalar_states_become_one_column() -> None:
+    # a batch of scalar states, (n,), is read as (n, 1), for obs and next_obs alike
+    t = Transitions(obs=[0.5, -1.0, 2.0], actions=[0, 1, 0], rewards=[0.0, 1.0, 2.0], next_obs=[1.5, 0.0, 3.0],
+                    terminated=[False, False, True], truncated=[False, True, False], action_values=[-1.0, 1.0])
+    assert t.obs.shape == t.next_obs.shape == (3, 1) and t.obs_dim == 1 and t.triplet_dim == 3
+    assert t.obs[:, 0].tolist() == [0.5, -1.0, 2.0] and t.next_obs[:, 0].tolist() == [1.5, 0.0, 3.0]
+    assert not t.obs.flags.writeable and not t.next_obs.flags.writeable
+    with pytest.raises(ValueError, match=_exact(
+            "The 'next_obs' parameter of Transitions must be of the same shape as obs (3, 1). "
+            "Got 'shape (3, 2)' instead.")):
+        Transitions(obs=[0.5, -1.0, 2.0], actions=[0, 1, 0], rewards=[0.0] * 3, next_obs=np.zeros((3, 2)),
+                    terminated=[False] * 3, truncated=[False] * 3, action_values=[-1.0, 1.0])
