@@ -171,3 +171,31 @@ def test_matrices_against_the_formula_written_out():
     A2, _ = sys_.matrices(1 - a2, 0.3)
     Phi2b = action_blocks(psi2, 1 - a2, n_a) * ~absorbing[:, None]
     np.testing.assert_allclose(A2, Phi.T @ (Phi - 0.3 * Phi2b) + n * ridge * np.eye(k * n_a), rtol=1e-12, atol=1e-12)
+
+
+def test_float32_inputs_are_solved_in_float64_and_integer_flags_as_booleans():
+    # session 5, from mutmut's survivors: the systems are built in float64 whatever the input's
+    # dtype (float32 arithmetic would round A), and absorbing flags given as 0/1 integers mean
+    # what the booleans mean (`~` of an integer array is bitwise: -1, -2)
+    rng = np.random.default_rng(3)
+    n, k, n_a = 40, 3, 2
+    psi32, nxt32 = (rng.normal(size=(n, k)).astype(np.float32) for _ in range(2))
+    acts, nxt_acts = rng.integers(n_a, size=n), rng.integers(n_a, size=n)
+    r32 = rng.normal(size=n).astype(np.float32)
+    phi32, phi_nxt32 = action_blocks(psi32, acts, n_a), action_blocks(nxt32, nxt_acts, n_a)
+    A, b = lstdq_matrices(phi32, phi_nxt32, r32, 0.9)
+    A64, b64 = lstdq_matrices(phi32.astype(np.float64), phi_nxt32.astype(np.float64), r32.astype(np.float64), 0.9)
+    assert A.dtype == b.dtype == np.float64
+    np.testing.assert_array_equal(A, A64)
+    np.testing.assert_array_equal(b, b64)
+    block = BlockLSTDQ(psi32, acts, r32, nxt32, n_a)
+    ref = BlockLSTDQ(psi32.astype(np.float64), acts, r32.astype(np.float64), nxt32.astype(np.float64), n_a)
+    for got, want in zip(block.matrices(nxt_acts, 0.9), ref.matrices(nxt_acts, 0.9), strict=True):
+        assert got.dtype == np.float64
+        np.testing.assert_array_equal(got, want)
+    flags = rng.random(n) < 0.3
+    as_ints = BlockLSTDQ(psi32, acts, r32, nxt32, n_a, absorbing=flags.astype(np.int64))
+    as_bools = BlockLSTDQ(psi32, acts, r32, nxt32, n_a, absorbing=flags)
+    for got, want in zip(as_ints.matrices(nxt_acts, 0.9), as_bools.matrices(nxt_acts, 0.9), strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert flags.any() and not np.array_equal(as_bools.matrices(nxt_acts, 0.9)[0], block.matrices(nxt_acts, 0.9)[0])
