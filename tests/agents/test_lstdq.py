@@ -182,7 +182,7 @@ def test_float32_inputs_are_solved_in_float64_and_integer_flags_as_booleans():
     psi32, nxt32 = (rng.normal(size=(n, k)).astype(np.float32) for _ in range(2))
     acts, nxt_acts = rng.integers(n_a, size=n), rng.integers(n_a, size=n)
     r32 = rng.normal(size=n).astype(np.float32)
-    phi32, phi_nxt32 = action_blocks(psi32, acts, n_a), action_blocks(nxt32, nxt_acts, n_a)
+    phi32, phi_nxt32 = (action_blocks(x, a, n_a).astype(np.float32) for x, a in ((psi32, acts), (nxt32, nxt_acts)))
     A, b = lstdq_matrices(phi32, phi_nxt32, r32, 0.9)
     A64, b64 = lstdq_matrices(phi32.astype(np.float64), phi_nxt32.astype(np.float64), r32.astype(np.float64), 0.9)
     assert A.dtype == b.dtype == np.float64
