@@ -67,7 +67,7 @@ MODULES: dict[str, list[str]] = {
     "mapping/projection": ["tests/mapping/test_projection.py", "tests/mapping/test_sparse_coding.py",
                            "tests/mapping/test_inter_task_wiring.py"],
     "agents/lstdq": ["tests/agents/test_lstdq.py", "tests/agents/test_lspi.py"],
-    "agents/lspi": ["tests/agents/test_lspi.py", _LOADERS, _INVALID, _WARNINGS],
+    "agents/lspi": ["tests/agents/test_lspi.py", "tests/agents/test_lspi_load.py", _LOADERS, _INVALID, _WARNINGS],
     "agents/sarsa": ["tests/agents/test_sarsa.py", "tests/agents/test_sarsa_logic.py", _LOADERS, _INVALID],
     "agents/basis": ["tests/agents/test_basis.py", "tests/agents/test_basis_round_trip.py"],
     "agents/evaluation": ["tests/agents/test_evaluation.py", _INVALID],
