@@ -200,3 +200,64 @@ def test_initial_weights_errors():
         b = LSPI(env, OneHotBasis(4), max_iter=1).fit(t, initial_weights=w0.ravel())
     np.testing.assert_array_equal(a.weights_, b.weights_)
     assert a.delta_history_ == [pytest.approx(float(np.linalg.norm(a.weights_ - w0.ravel())), rel=1e-12)]
+
+
+# ------------------------------------ session 5, from mutmut's survivors of agents/lspi
+def test_learn_samples_by_the_scheme_sampling_names(monkeypatch):
+    """sampling="auto" is "uniform" for an env with sampling bounds and "episodes" without;
+    the named schemes are used as given. Uniform samples are single steps (each one cut or
+    terminated); episode samples chain, each next_obs the following obs."""
+    mc = gym.make("gym_transfer/MountainCar-v0")
+    chain = _chain()
+
+    def learned(env, sampling, basis=None):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return LSPI(env, basis, n_samples=60, max_iter=1, sampling=sampling, random_state=0).learn().samples_
+
+    def chained(t):
+        cont = ~t.dones[:-1]
+        return bool(cont.any()) and np.array_equal(t.next_obs[:-1][cont], t.obs[1:][cont])
+
+    for env, sampling, basis, uniform in [(mc, "auto", None, True), (mc, "episodes", None, False),
+                                          (chain, "auto", OneHotBasis(4), False),
+                                          (mc, "uniform", None, True)]:
+        t = learned(env, sampling, basis)
+        assert len(t) == 60
+        if uniform:
+            np.testing.assert_array_equal(t.truncated, ~t.terminated)
+            assert not chained(t)
+        else:
+            assert chained(t) and not t.truncated[:49].any()
+
+
+@pytest.mark.parametrize("verbose", [0, 1, 2])
+def test_learn_draws_a_wide_seed_and_shows_the_sampling_bar_when_verbose(monkeypatch, verbose):
+    import gym_transfer.agents.lspi as module
+
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(env, n, **kwargs):
+        calls.append(kwargs)
+        raise Stop
+
+    monkeypatch.setattr(module, "collect_transitions", spy)
+    env = gym.make("gym_transfer/MountainCar-v0")
+    for k in range(40 if verbose == 0 else 1):
+        with pytest.raises(Stop):
+            LSPI(env, n_samples=10, random_state=k, verbose=verbose).learn()
+    assert [c["progress"] for c in calls] == [verbose > 0] * len(calls)
+    assert calls[0]["states"] == "uniform"
+    # each seed is drawn from the agent's generator over a wide range: 40 agents, 40 seeds
+    assert len({c["seed"] for c in calls}) == len(calls)
+
+
+def test_an_unfitted_agent_refuses_to_act_naming_itself():
+    agent = LSPI(_chain(), OneHotBasis(4))
+    msg = "^" + re.escape("This LSPI instance is not fitted yet. Call 'fit' or 'learn' first.") + "$"
+    for act in (agent.q_values, agent.predict):
+        with pytest.raises(NotFittedError, match=msg):
+            act(np.array([0.0]))

@@ -89,6 +89,7 @@ def test_a_round_trip_keeps_the_settings_and_the_fit_report(saved):
         assert getattr(back, name) == getattr(agent, name), name
     assert (back.gamma, back.tol, back.max_iter, back.sampling, back.ridge) == (0.9, 1e-4, 3, "episodes", 1e-5)
     assert len(back.delta_history_) == 3 and back.converged_ is False
+    assert back.random_state is None and back.samples_ is None and back.verbose == 0  # nothing of the fit's run
     np.testing.assert_array_equal(back.weights_, agent.weights_)
 
 
@@ -145,11 +146,12 @@ def test_older_or_edge_files_load(saved, tmp_path):
     # n_iter 0 (initial weights saved as they were) and each sampling scheme are valid
     zero = _rewrite(path, tmp_path / "zero.npz", meta=_meta_set("n_iter", 0))
     assert LSPI.load(zero).n_iter_ == 0
+    assert LSPI.load(_rewrite(path, tmp_path / "conv.npz", meta=_meta_set("converged", True))).converged_ is True
     for scheme in ("auto", "uniform", "episodes"):
         assert LSPI.load(_rewrite(path, tmp_path / f"{scheme}.npz", meta=_meta_set("sampling", scheme))).sampling == scheme
 
 
-def test_load_checks_the_env_exactly_and_keeps_it_for_learn(saved):
+def test_load_checks_the_env_exactly_and_keeps_it_for_learn(saved, capsys):
     _, path = saved
     with pytest.raises(TypeError, match="^" + re.escape(
             "LSPI needs a Discrete action space (it picks among a finite set of actions). "
@@ -166,6 +168,7 @@ def test_load_checks_the_env_exactly_and_keeps_it_for_learn(saved):
         warnings.simplefilter("ignore")
         back.learn()  # its env samples n_samples=300 transitions
     assert len(back.samples_) == 300
+    assert capsys.readouterr().err == ""  # a loaded agent is quiet (verbose 0)
     with pytest.raises(RuntimeError, match="^" + re.escape(
             "This LSPI was loaded without an env; pass env= to LSPI.load to learn.") + "$"):
         LSPI.load(path).learn()
