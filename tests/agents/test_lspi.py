@@ -261,3 +261,31 @@ def test_an_unfitted_agent_refuses_to_act_naming_itself():
     for act in (agent.q_values, agent.predict):
         with pytest.raises(NotFittedError, match=msg):
             act(np.array([0.0]))
+
+
+def test_check_basis_refusals_are_exact():
+    from gym_transfer.exceptions import ParameterTypeError, ParameterValueError
+
+    env = _chain()
+
+    class PhiOnly:  # half a basis: phi without n_features
+        def phi(self, obs):
+            return np.ones((len(obs), 1))
+
+    class WrongWidth(PhiOnly):
+        n_features = 3  # phi gives one column
+
+    for bad, name in ((3, "int"), (PhiOnly(), "PhiOnly")):
+        with pytest.raises(ParameterTypeError, match="^" + re.escape(
+                f"The 'basis' parameter of LSPI must be a basis with phi() and n_features. Got '{name}' instead.")
+                + "$"):
+            LSPI(env, bad)
+    with pytest.raises(ParameterValueError, match="^" + re.escape(
+            "The 'basis' parameter of LSPI must be a basis whose phi maps (n, 1) to (n, n_features). "
+            "Got 'phi shape (1, 1)' instead.") + "$"):
+        LSPI(env, WrongWidth())
+    with pytest.raises(ParameterValueError, match="^" + re.escape(
+            "The 'basis' parameter of LSPI must be a basis for the env's 1-dimensional observations. "
+            "Got 'PolynomialBasis(obs_dim=3, degree=2, interaction=True, include_constant=True) (obs_dim=3)' "
+            "instead.") + "$"):
+        LSPI(env, PolynomialBasis(3))
