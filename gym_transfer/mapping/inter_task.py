@@ -675,7 +675,9 @@ class InterTaskMapping(BaseEstimator):
                     "load it with device='cpu'"
                 )
             chi = cls(**params)
-            chi._validate_params()
+            # a callable metric is code, saved as None (the fit is in the arrays): check the rest as fit does
+            probe = chi if chi.metric is not None else cls(**{**params, "metric": "euclidean"})
+            probe._validate_params()
             pools: dict[str, dict[str, Any]] = {
                 p: {k: arrays[f"{p}.{k}"] for k in _TRANSITION_KEYS} for p in ("source", "target")
             }

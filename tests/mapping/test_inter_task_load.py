@@ -136,6 +136,25 @@ def test_a_round_trip_keeps_the_env_ids_the_penalties_and_the_fit_report(saved):
     np.testing.assert_array_equal(loaded.predict(x), chi.predict(x))
 
 
+def test_load_onto_a_named_device(saved):
+    chi, path = saved
+    loaded = InterTaskMapping.load(path, device="cpu:0")
+    assert (loaded.device, loaded.gp_.device) == ("cpu:0", "cpu:0")
+    assert InterTaskMapping.load(path).gp_.device == "cpu"  # the saved one by default
+
+
+def test_a_callable_metric_is_saved_as_none(tmp_path):
+    """It is code, not data: the file keeps the fit (pairs, SPGP), the loaded mapping says metric=None."""
+    source, target = synthetic_pair(20, 25, seed=22)
+    chi = _fit(source, target, n_atoms=4, n_pseudo_inputs=3, gp_max_iter=2, sc_max_iter=2,
+               metric=lambda a, b: float(np.abs(a - b).sum()))
+    loaded = InterTaskMapping.load(chi.save(tmp_path / "callable"))
+    assert loaded.metric is None and callable(chi.metric)
+    np.testing.assert_array_equal(loaded.pairs_, chi.pairs_)
+    x = source.triplets()[:5]
+    np.testing.assert_array_equal(loaded.predict(x), chi.predict(x))
+
+
 def test_files_without_env_ids_or_pairs_still_load(saved, tmp_path):
     """Files written before the env ids were saved load with unknown ids; an empty pair
     list is not an index past the samples."""
