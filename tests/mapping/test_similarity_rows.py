@@ -1,0 +1,71 @@
+"""mapping/similarity.py: the row transforms' dtype and edge rows, the Mahalanobis ridge
+and its floor against a reference, a pool of one candidate (from mutmut's survivors of
+mapping/similarity, session 5)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.distance import cdist
+from test_variants import _greedy_reference
+
+from gym_transfer.mapping.similarity import (
+    _CHUNK,
+    MAHALANOBIS_RIDGE,
+    assign_nearest,
+    metric_transform,
+    nearest_indices,
+    pair_by_similarity,
+)
+
+
+def test_the_row_transforms_compute_in_float64():
+    X = np.array([[3.0, 4.0], [0.1, 0.7]], dtype=np.float32)
+    for metric in ("euclidean", "cosine", "mahalanobis"):
+        out = metric_transform(metric, X.astype(np.float64))(X)
+        assert out.dtype == np.float64, metric
+    np.testing.assert_array_equal(metric_transform("euclidean", X)(X), X.astype(np.float64))
+
+
+def test_cosine_scales_short_rows_up_to_unit_length():
+    X = np.array([[0.3, 0.4], [0.0, 0.5], [1e-3, 0.0], [0.0, 0.0], [6.0, -8.0]])
+    np.testing.assert_allclose(metric_transform("cosine", X)(X),
+                               [[0.6, 0.8], [0.0, 1.0], [1.0, 0.0], [0.0, 0.0], [0.6, -0.8]], rtol=1e-15)
+
+
+def test_the_mahalanobis_ridge_is_relative_to_the_mean_variance_even_when_it_is_small():
+    rng = np.random.default_rng(3)
+    pooled = rng.normal(size=(80, 3)) * np.array([0.01, 0.03, 0.002])  # mean variance ~3e-4
+    cov = np.cov(pooled, rowvar=False)
+    assert np.mean(np.diag(cov)) < 1e-3
+    cov += MAHALANOBIS_RIDGE * np.mean(np.diag(cov)) * np.eye(3)
+    f = metric_transform("mahalanobis", pooled)
+    Q, C = pooled[:6], pooled[6:15]
+    np.testing.assert_allclose(cdist(f(Q), f(C)), cdist(Q, C, "mahalanobis", VI=np.linalg.inv(cov)), rtol=1e-10)
+
+
+def test_a_constant_pool_gets_the_floor_ridge():
+    """Zero variance: Σ = ridge · 1e-12 · I, so rows are scaled by 1 / sqrt(ridge · 1e-12)."""
+    f = metric_transform("mahalanobis", np.ones((5, 2)), ridge=0.25)
+    np.testing.assert_allclose(f(np.array([[1.0, 2.0]])), [[1.0 / np.sqrt(0.25e-12), 2.0 / np.sqrt(0.25e-12)]],
+                               rtol=1e-12)
+
+
+def test_a_pool_of_one_candidate():
+    Q = np.random.default_rng(0).normal(size=(7, 3))
+    C = np.array([[0.5, -1.0, 2.0]])
+    for metric in ("euclidean", "cosine", "mahalanobis"):
+        assert nearest_indices(Q, C, metric).tolist() == [0] * 7
+    assert pair_by_similarity(C, Q).tolist() == [[0, i] for i in range(7)]
+    assert assign_nearest(Q, C).tolist() == [0] * 7
+    assert assign_nearest(Q, C, replace=False).tolist() == [0] * 7
+
+
+def test_unique_assignment_past_one_chunk_equals_the_full_search():
+    """replace=False with more queries than one chunk (the top-k lists are built chunk by
+    chunk) and a pool smaller than the lists (they are padded when rebuilt)."""
+    rng = np.random.default_rng(7)
+    Q, C = rng.normal(size=(_CHUNK + 52, 3)) * 0.5, rng.normal(size=(60, 3))
+    out = assign_nearest(Q, C, replace=False)
+    np.testing.assert_array_equal(out, _greedy_reference(Q, C))
+    counts = np.bincount(out, minlength=60)
+    assert counts.min() == len(Q) // 60 and counts.max() == -(-len(Q) // 60)
