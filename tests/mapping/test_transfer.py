@@ -379,3 +379,57 @@ def test_simulate_mode_clips_into_the_sampling_box_and_decodes_actions():
         transfer_predictions(predicted, None, mode="simulate", options=TransferOptions(), owner="Caller",
                              target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0),
                              env=gym.make("gym_transfer/MountainCar-v0"))
+
+
+# ---------------------------------------------------- session 5: simulate without the envs' extras
+class _PlainEnv(gym.Env):
+    """An env with neither batch dynamics nor sampling bounds: reset takes a state, step
+    moves it by ±0.1 plus ``noise`` from the env's own seeded RNG, terminating past 4."""
+
+    observation_space = gym.spaces.Box(-5.0, 5.0, (2,), dtype=np.float64)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self, noise: float = 0.0, shift: float = 0.0):
+        self.noise, self.shift, self.s = noise, shift, np.zeros(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = np.asarray(options["state"], float) + self.shift if options else np.zeros(2)
+        return self.s.copy(), {}
+
+    def step(self, action):
+        self.s = self.s + (0.1 if action == 1 else -0.1) + self.noise * self.np_random.normal(size=2)
+        return self.s.copy(), float(self.s[0]), bool(self.s[0] > 4.0), False, {}
+
+
+def test_simulate_mode_of_a_plain_env_clips_into_its_observation_space_and_steps_each_sample():
+    predicted = np.array([[7.0, -9.0, 0.8, 0.0, 0.0],  # outside the space: clipped to (5, -5)
+                          [3.95, 0.5, -0.3, 0.0, 0.0],  # action value -0.3: action 0
+                          [4.0, 1.0, 2.0, 0.0, 0.0]])
+    out = transfer_predictions(predicted, None, mode="simulate", options=TransferOptions(),
+                               target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0),
+                               env=_PlainEnv())
+    np.testing.assert_array_equal(out.obs, [[5.0, -5.0], [3.95, 0.5], [4.0, 1.0]])
+    assert out.actions.tolist() == [1, 0, 1] and out.action_values.tolist() == [0.0, 1.0]
+    np.testing.assert_allclose(out.next_obs, [[5.1, -4.9], [3.85, 0.4], [4.1, 1.1]], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(out.rewards, out.next_obs[:, 0])
+    assert out.terminated.tolist() == [True, False, True] and out.truncated.tolist() == [False, True, False]
+
+
+def test_simulate_seeds_a_stochastic_env_from_the_generator():
+    states, actions = np.zeros((3, 2)), np.array([0, 1, 1])
+    runs = [simulate(states, actions, _PlainEnv(noise=0.1), np.random.default_rng(k), "X") for k in (5, 5, 6)]
+    assert runs[0] == runs[1] and runs[0] != runs[2]
+    # the reset seed is drawn from a wide range: 40 generators, 40 different first steps
+    firsts = {simulate(states[:1], actions[:1], _PlainEnv(noise=0.1), np.random.default_rng(k), "X").next_obs[0, 0]
+              for k in range(40)}
+    assert len(firsts) == 40
+
+
+def test_simulate_refuses_an_env_that_does_not_take_the_state_exactly():
+    msg = ("mode='simulate' needs an env whose reset(options={'state': s}) sets the state exactly; _PlainEnv does "
+           "not. Use mode='nearest'.")
+    with pytest.raises(TypeError, match="^" + re.escape(msg) + "$"):
+        simulate(np.zeros((2, 2)), np.array([0, 1]), _PlainEnv(shift=1e-5), np.random.default_rng(0), "X")
+    # within atol=1e-6 it is taken
+    assert len(simulate(np.zeros((2, 2)), np.array([0, 1]), _PlainEnv(shift=5e-7), np.random.default_rng(0), "X")) == 2
