@@ -433,3 +433,17 @@ def test_simulate_refuses_an_env_that_does_not_take_the_state_exactly():
         simulate(np.zeros((2, 2)), np.array([0, 1]), _PlainEnv(shift=1e-5), np.random.default_rng(0), "X")
     # within atol=1e-6 it is taken
     assert len(simulate(np.zeros((2, 2)), np.array([0, 1]), _PlainEnv(shift=5e-7), np.random.default_rng(0), "X")) == 2
+
+
+def test_simulate_takes_batch_dynamics_that_return_integer_flags():
+    # the dynamics' outputs are converted before use: ~ of 0/1 integer flags would be bitwise
+    class ListDynamics(_PlainEnv):
+        def dynamics(self, states, actions):
+            nxt = states + np.where(np.asarray(actions) == 1, 0.1, -0.1)[:, None]
+            return nxt, nxt[:, 0], (nxt[:, 0] > 4.0).astype(np.int64)  # 0/1 flags as integers
+
+    states, actions = np.array([[4.0, 0.0], [1.0, 2.0]]), np.array([1, 0])
+    out = simulate(states, actions, ListDynamics(), np.random.default_rng(0), "X")
+    assert out.terminated.tolist() == [True, False] and out.truncated.tolist() == [False, True]
+    np.testing.assert_allclose(out.next_obs, [[4.1, 0.1], [0.9, 1.9]], rtol=0, atol=1e-12)
+    assert out.rewards.tolist() == out.next_obs[:, 0].tolist()
