@@ -155,3 +155,7 @@ def test_transfer_keyword_rules_are_checked_before_anything_else(fitted):
                                                 "left at its default when mode='simulate' (no pool look-up)",
                                                 "False")):
         chi.transfer(source, mode="simulate", replace=False)
+    with pytest.raises(ValueError, match=_param("actions", owner,
+                                                "'decoded' when mode='nearest' (a pool sample has one action)",
+                                                "'all'")):
+        chi.transfer(source, actions="all")
