@@ -69,3 +69,16 @@ def test_unique_assignment_past_one_chunk_equals_the_full_search():
     np.testing.assert_array_equal(out, _greedy_reference(Q, C))
     counts = np.bincount(out, minlength=60)
     assert counts.min() == len(Q) // 60 and counts.max() == -(-len(Q) // 60)
+
+
+def test_float32_inputs_are_compared_in_float64():
+    """Rows near 1000 that differ by ~0.01: in float32, ‖q‖² − 2 q·c + ‖c‖² loses the
+    differences (the nearest is wrong for most rows); the look-up converts to float64."""
+    rng = np.random.default_rng(0)
+    Q = (rng.normal(size=(400, 3)) * 0.01 + 1000).astype(np.float32)
+    C = (rng.normal(size=(50, 3)) * 0.01 + 1000).astype(np.float32)
+    q64, c64 = Q.astype(np.float64), C.astype(np.float64)
+    in32 = ((Q * Q).sum(1)[:, None] - 2 * Q @ C.T + (C * C).sum(1)[None]).argmin(1)
+    assert (in32 != cdist(q64, c64, "sqeuclidean").argmin(1)).mean() > 0.5  # float32 would matter
+    np.testing.assert_array_equal(assign_nearest(Q, C), cdist(q64, c64, "sqeuclidean").argmin(1))
+    np.testing.assert_array_equal(assign_nearest(Q, C, replace=False), assign_nearest(q64, c64, replace=False))
