@@ -82,3 +82,15 @@ def test_float32_inputs_are_compared_in_float64():
     assert (in32 != cdist(q64, c64, "sqeuclidean").argmin(1)).mean() > 0.5  # float32 would matter
     np.testing.assert_array_equal(assign_nearest(Q, C), cdist(q64, c64, "sqeuclidean").argmin(1))
     np.testing.assert_array_equal(assign_nearest(Q, C, replace=False), assign_nearest(q64, c64, replace=False))
+
+
+def test_ties_go_to_the_lowest_index_in_a_large_pool():
+    """500 candidates on a 4 × 4 grid (many exact duplicates), queries at cell centres (four
+    equidistant grid points): the lowest index wins, as the docstring says. scikit-learn's
+    default algorithm (a k-d tree at this size) returns other tied indices."""
+    rng = np.random.default_rng(0)
+    C = rng.integers(0, 4, size=(500, 2)).astype(float)
+    Q = rng.integers(0, 4, size=(300, 2)) + 0.5
+    ref = cdist(Q, C, "sqeuclidean").argmin(axis=1)  # argmin: the first of the ties
+    np.testing.assert_array_equal(nearest_indices(Q, C), ref)
+    np.testing.assert_array_equal(pair_by_similarity(C, Q)[:, 0], ref)
