@@ -447,3 +447,14 @@ def test_simulate_takes_batch_dynamics_that_return_integer_flags():
     assert out.terminated.tolist() == [True, False] and out.truncated.tolist() == [False, True]
     np.testing.assert_allclose(out.next_obs, [[4.1, 0.1], [0.9, 1.9]], rtol=0, atol=1e-12)
     assert out.rewards.tolist() == out.next_obs[:, 0].tolist()
+
+
+def test_confident_mask_is_a_boolean_mask_inclusive_at_its_threshold():
+    u = np.array([0.75, 2.0, 0.375, 2.25])
+    none = confident_mask(u, TransferOptions(), "X")
+    assert none.dtype == np.bool_ and none.shape == (4,) and none.all()
+    assert confident_mask(u, TransferOptions(std_quantile=1.0), "X").all()  # the quantile 1 is the largest u
+    assert confident_mask(u, TransferOptions(max_std=0.375), "X").tolist() == [False, False, True, False]
+    with pytest.raises(ValueError, match="^" + re.escape(
+            "X: no sample has a χ uncertainty <= max_std=0.1 (smallest 0.375); raise max_std.") + "$"):
+        confident_mask(u, TransferOptions(max_std=0.1), "X")
