@@ -458,3 +458,22 @@ def test_confident_mask_is_a_boolean_mask_inclusive_at_its_threshold():
     with pytest.raises(ValueError, match="^" + re.escape(
             "X: no sample has a χ uncertainty <= max_std=0.1 (smallest 0.375); raise max_std.") + "$"):
         confident_mask(u, TransferOptions(max_std=0.1), "X")
+
+
+def test_nearest_in_pool_standardises_both_sides_and_draws_among_the_k_nearest():
+    rng = np.random.default_rng(8)
+    obs, nxt = rng.normal(size=(30, 1)) * 3 + 5, rng.normal(size=(30, 1)) * 3 + 5
+    pool = _pool(obs, rng.integers(2, size=30), nxt)
+    loc, sc = np.array([5.0, 0.0, 5.0]), np.array([3.0, 0.5, 0.1])  # a shift as well as a scale
+    query = pool.triplets()[:12] + rng.normal(size=(12, 3)) * 0.3
+    d2 = ((((query - loc) / sc)[:, None, :] - ((pool.triplets() - loc) / sc)[None]) ** 2).sum(-1)
+    got = nearest_in_pool(query, pool, TransferOptions(), np.random.default_rng(0), (loc, sc))
+    assert got.rewards.tolist() == d2.argmin(axis=1).astype(float).tolist()
+    # k_nearest=3: each draw is one of the 3 nearest, from the generator given (same seed, same draws)
+    opts = TransferOptions(k_nearest=3)
+    many = np.repeat(query, 20, axis=0)
+    a = nearest_in_pool(many, pool, opts, np.random.default_rng(1), (loc, sc)).rewards.astype(int)
+    b = nearest_in_pool(many, pool, opts, np.random.default_rng(1), (loc, sc)).rewards.astype(int)
+    top3 = np.argsort(d2, axis=1, kind="stable")[:, :3]
+    assert np.array_equal(a, b) and all(r in top3[i // 20] for i, r in enumerate(a))
+    assert {len(set(a[i * 20:(i + 1) * 20])) for i in range(12)} == {3}  # all three drawn for every query
