@@ -477,3 +477,12 @@ def test_nearest_in_pool_standardises_both_sides_and_draws_among_the_k_nearest()
     top3 = np.argsort(d2, axis=1, kind="stable")[:, :3]
     assert np.array_equal(a, b) and all(r in top3[i // 20] for i, r in enumerate(a))
     assert {len(set(a[i * 20:(i + 1) * 20])) for i in range(12)} == {3}  # all three drawn for every query
+
+
+def test_balanced_actions_split_a_tied_block_in_sample_order():
+    # ten 0.0, ten 1.0, ten 0.5: the 0.5 block straddles the halfway rank, and the stable order
+    # gives its first five samples (20-24) the lower action, its last five (25-29) the upper
+    values = np.repeat([0.0, 1.0, 0.5], 10)
+    got = balanced_actions(values, np.array([-1.0, 1.0]))
+    assert got.dtype == np.int64
+    assert got.tolist() == [0] * 10 + [1] * 10 + [0] * 5 + [1] * 5
