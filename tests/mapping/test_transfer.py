@@ -486,3 +486,8 @@ def test_balanced_actions_split_a_tied_block_in_sample_order():
     got = balanced_actions(values, np.array([-1.0, 1.0]))
     assert got.dtype == np.int64
     assert got.tolist() == [0] * 10 + [1] * 10 + [0] * 5 + [1] * 5
+
+
+def test_uncertainty_without_a_scale_is_the_row_mean():
+    std = np.array([[1.0, 3.0], [0.5, 0.5]])
+    np.testing.assert_array_equal(uncertainty(std), [2.0, 0.5])
