@@ -8,13 +8,13 @@ raised another error, or the right one with another reason, passed it. Here each
 
 from __future__ import annotations
 
-import json
 import re
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from test_strict_loaders import _tamper
 
 from gym_transfer import collect_transitions
 from gym_transfer.agents import LSPI, NotFittedError, OneHotBasis
@@ -34,18 +34,6 @@ def saved(tmp_path_factory):
         agent = LSPI(env, OneHotBasis(4), gamma=0.9, tol=1e-4, max_iter=3, n_samples=300, sampling="episodes",
                      ridge=1e-5).fit(collect_transitions(env, 200, seed=0))
     return agent, agent.save(tmp_path_factory.mktemp("lspi") / "lspi.npz")
-
-
-def _rewrite(src, dst, meta=None, arrays=None):
-    with np.load(src, allow_pickle=False) as d:
-        content = {k: d[k] for k in d.files}
-    m = json.loads(str(content.pop("__meta__")))
-    if meta is not None:
-        m = meta(m)
-    for k, f in (arrays or {}).items():
-        content[k] = f(content[k].copy())
-    np.savez(dst, __meta__=np.array(json.dumps(m)), **content)
-    return dst
 
 
 def _meta_set(key, value):
@@ -75,7 +63,7 @@ def _meta_set(key, value):
         "n_iter", "short weights"])
 def test_each_check_of_load_gives_its_reason(saved, tmp_path, change, reason):
     _, path = saved
-    bad = _rewrite(path, tmp_path / "bad.npz", **change)
+    bad = _tamper(path, tmp_path / "bad.npz", **change)
     with pytest.raises(ValueError, match="^" + re.escape(f"{str(bad)!r} is not a valid gym_transfer.LSPI file: "
                                                          f"{reason}") + "$"):
         LSPI.load(bad)
@@ -96,7 +84,7 @@ def test_a_round_trip_keeps_the_settings_and_the_fit_report(saved):
 def test_files_of_one_action_or_one_feature_load(saved, tmp_path):
     agent, path = saved
     k = agent.basis.n_features
-    one_action = _rewrite(path, tmp_path / "one_action.npz", arrays={"action_values": lambda a: a[:1],
+    one_action = _tamper(path, tmp_path / "one_action.npz", arrays={"action_values": lambda a: a[:1],
                                                                       "weights": lambda w: w[:k]})
     back = LSPI.load(one_action)
     assert back.n_actions == 1 and back.predict(np.array([2.0]))[0] == 0
@@ -141,14 +129,14 @@ def test_the_file_names_the_class_that_wrote_it(saved):
 def test_older_or_edge_files_load(saved, tmp_path):
     _, path = saved
     # a file without delta_history (written before it was saved) loads with an empty one
-    old = _rewrite(path, tmp_path / "old.npz", meta=lambda m: {k: v for k, v in m.items() if k != "delta_history"})
+    old = _tamper(path, tmp_path / "old.npz", meta=lambda m: {k: v for k, v in m.items() if k != "delta_history"})
     assert LSPI.load(old).delta_history_ == []
     # n_iter 0 (initial weights saved as they were) and each sampling scheme are valid
-    zero = _rewrite(path, tmp_path / "zero.npz", meta=_meta_set("n_iter", 0))
+    zero = _tamper(path, tmp_path / "zero.npz", meta=_meta_set("n_iter", 0))
     assert LSPI.load(zero).n_iter_ == 0
-    assert LSPI.load(_rewrite(path, tmp_path / "conv.npz", meta=_meta_set("converged", True))).converged_ is True
+    assert LSPI.load(_tamper(path, tmp_path / "conv.npz", meta=_meta_set("converged", True))).converged_ is True
     for scheme in ("auto", "uniform", "episodes"):
-        assert LSPI.load(_rewrite(path, tmp_path / f"{scheme}.npz", meta=_meta_set("sampling", scheme))).sampling == scheme
+        assert LSPI.load(_tamper(path, tmp_path / f"{scheme}.npz", meta=_meta_set("sampling", scheme))).sampling == scheme
 
 
 def test_load_checks_the_env_exactly_and_keeps_it_for_learn(saved, capsys):

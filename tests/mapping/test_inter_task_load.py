@@ -8,7 +8,6 @@ each check of ``load`` meets the one tampering it exists for, with the reason it
 
 from __future__ import annotations
 
-import json
 import re
 import zipfile
 
@@ -16,6 +15,7 @@ import numpy as np
 import pytest
 import torch
 from test_inter_task_wiring import _fit, synthetic_pair
+from test_strict_loaders import _tamper
 
 from gym_transfer import Transitions
 from gym_transfer.mapping import InterTaskMapping
@@ -34,20 +34,6 @@ def saved(tmp_path_factory):
     source, target = _with_env_id(source, "Src-v0"), _with_env_id(target, "Tgt-v0")
     chi = _fit(source, target, n_atoms=6, n_pseudo_inputs=5, gp_max_iter=3, sc_max_iter=2)
     return chi, chi.save(tmp_path_factory.mktemp("chi") / "chi.npz")
-
-
-def _rewrite(src, dst, meta=None, arrays=None, drop=()):
-    with np.load(src, allow_pickle=False) as d:
-        content = {k: d[k] for k in d.files}
-    m = json.loads(str(content.pop("__meta__")))
-    if meta is not None:
-        m = meta(m)
-    for k, f in (arrays or {}).items():
-        content[k] = f(content[k].copy())
-    for k in drop:
-        content.pop(k)
-    np.savez(dst, __meta__=np.array(json.dumps(m)), **content)
-    return dst
 
 
 def _set_index(col: int, value: int):
@@ -116,7 +102,7 @@ if not torch.cuda.is_available():
 def test_each_check_of_load_gives_its_reason(saved, tmp_path, case):
     _, path = saved
     change, reason = CASES[case]
-    bad = _rewrite(path, tmp_path / "bad.npz", **change)
+    bad = _tamper(path, tmp_path / "bad.npz", **change)
     msg = f"{str(bad)!r} is not a valid gym_transfer.InterTaskMapping file: {reason}"
     with pytest.raises(ValueError, match="^" + re.escape(msg) + "$"):
         InterTaskMapping.load(bad)
@@ -159,10 +145,10 @@ def test_files_without_env_ids_or_pairs_still_load(saved, tmp_path):
     """Files written before the env ids were saved load with unknown ids; an empty pair
     list is not an index past the samples."""
     chi, path = saved
-    old = InterTaskMapping.load(_rewrite(path, tmp_path / "old.npz", meta=lambda m: {
+    old = InterTaskMapping.load(_tamper(path, tmp_path / "old.npz", meta=lambda m: {
         k: v for k, v in m.items() if k != "env_ids"}))
     assert (old.source_.env_id, old.target_.env_id) == (None, None)
-    no_pairs = InterTaskMapping.load(_rewrite(path, tmp_path / "np.npz",
+    no_pairs = InterTaskMapping.load(_tamper(path, tmp_path / "np.npz",
                                               arrays={"pairs_": lambda a: np.zeros((0, 2), np.int64)}))
     assert no_pairs.pairs_.shape == (0, 2)
     x = chi.source_.triplets()[:4]
