@@ -6,7 +6,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-fast demo bench lint docs clean mutation
+.PHONY: mutation-fork install test test-fast demo bench lint docs clean mutation
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -37,6 +37,13 @@ bench: $(STAMP)
 mutation: $(STAMP)
 	@$(PY) -c "import mutmut" 2>/dev/null || $(PY) -m pip install --quiet -c constraints.txt -e ".[mutation]"
 	$(PY) tests/mutation/run_mutmut.py $(MODULES) $(MUTATION_ARGS)
+
+# The same mutants (mutmut's own generator) run without `mutmut run`: one forked pytest per
+# mutant under a CPU-seconds limit, resumable; results in build/mutation_fork/<module>/results.json.
+# MODULE=mapping/projection (one module), MUTATION_ARGS="--cpu-limit 60 --names FILE".
+mutation-fork: $(STAMP)
+	@$(PY) -c "import mutmut" 2>/dev/null || $(PY) -m pip install --quiet -c constraints.txt -e ".[mutation]"
+	nice -n 10 $(PY) tests/mutation/run_mutants.py $(MODULE) $(MUTATION_ARGS)
 
 # API reference from the numpydoc docstrings (Sphinx autodoc + numpydoc), warnings as
 # errors; docs/_build/html/index.html. The docs extra is installed on first use.

@@ -1,0 +1,142 @@
+"""Run mutmut 3's own mutants of one module against its test selection, one forked pytest each.
+
+``make mutation`` (``run_mutmut.py``) drives ``mutmut run``. On 2 shared cores that stalls: its
+wall-clock limits come from per-function estimates that miss module fixtures, and a worker at
+``nice 19`` gets no CPU beside other jobs (docs/testing.md, session 5). This runner measures the
+same mutants without ``mutmut run``:
+
+1. it copies the package (``envs/`` as ``gym_transfer/envs``, as installed), ``tests/`` and
+   ``pyproject.toml`` into ``build/mutation_fork/<module>/`` and replaces the module by mutmut's
+   own generator output (``mutate_file_contents``: every mutant behind its trampoline);
+2. it imports the heavy libraries once, checks that the selection passes with no mutant active,
+   then runs ``pytest -x`` on the module's selection (``run_mutmut.MODULES``) in a forked child
+   per mutant with ``MUTANT_UNDER_TEST`` set. Exit status 1 = killed, 0 = survived; a child over
+   its CPU-time limit (``RLIMIT_CPU``: CPU seconds, so a loaded machine does not turn slow kills
+   into timeouts) = timeout;
+3. it writes ``results.json`` there after every mutant (rerunning resumes), with the commit, the
+   selection, the limit and each mutant's status.
+
+Usage: ``python tests/mutation/run_mutants.py mapping/projection [--names FILE] [--cpu-limit S]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_mutmut import MODULES  # noqa: E402
+
+
+def module_path(module: str) -> str:
+    """The module's file inside the copy (``envs/<file>`` is installed as ``gym_transfer/envs``)."""
+    return f"gym_transfer/{module}.py"
+
+
+def build(module: str, dst: Path) -> list[str]:
+    """Copy the package and tests into ``dst`` with ``module`` mutated; return the mutant names."""
+    from mutmut.mutation.file_mutation import mutate_file_contents
+
+    if dst.exists():
+        shutil.rmtree(dst)
+    skip = shutil.ignore_patterns("__pycache__")
+    shutil.copytree(ROOT / "gym_transfer", dst / "gym_transfer", ignore=skip)
+    shutil.copytree(ROOT / "envs", dst / "gym_transfer" / "envs", ignore=skip)
+    shutil.copytree(ROOT / "tests", dst / "tests", ignore=skip)
+    shutil.copy(ROOT / "pyproject.toml", dst / "pyproject.toml")
+    rel = module_path(module)
+    source = ROOT / (rel if not module.startswith("envs/") else f"{module}.py")
+    cwd = os.getcwd()
+    os.chdir(dst)  # mutmut reads its [tool.mutmut] from the working directory
+    try:
+        mutated = mutate_file_contents(rel, source.read_text())
+    finally:
+        os.chdir(cwd)
+    (dst / rel).write_text(mutated.code)
+    dotted = rel[:-3].replace("/", ".")
+    return [f"{dotted}.{name}" for name in mutated.mutant_names]
+
+
+def _run_one(name: str, args: list[str], cpu_limit: int) -> str:
+    pid = os.fork()
+    if pid == 0:  # the child: one pytest run with the mutant active
+        os.environ["MUTANT_UNDER_TEST"] = name
+        resource.setrlimit(resource.RLIMIT_CPU, (cpu_limit, cpu_limit + 5))
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        import pytest
+
+        os._exit(int(pytest.main(args)))
+    _, status = os.waitpid(pid, 0)
+    rc = os.waitstatus_to_exitcode(status)
+    if rc == 1:
+        return "killed"
+    if rc == 0:
+        return "survived"
+    if rc in (-24, -9):  # SIGXCPU at the soft limit, SIGKILL at the hard one
+        return "timeout"
+    return f"exit {rc}"
+
+
+def main(argv: list[str] | None = None) -> dict[str, object]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("module", choices=sorted(MODULES))
+    parser.add_argument("--names", type=Path, help="a file of mutant names (one per line) to run; default: all")
+    parser.add_argument("--cpu-limit", type=int, default=120, help="CPU seconds a mutant's run may use (default 120)")
+    parser.add_argument("--rebuild", action="store_true", help="build the copy again (forgets the results)")
+    opts = parser.parse_args(argv)
+    dst = ROOT / "build" / "mutation_fork" / opts.module.replace("/", "__")
+    out = dst / "results.json"
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True, check=False).stdout.strip()
+    if opts.rebuild or not out.exists():
+        names = build(opts.module, dst)
+        state: dict = {"module": opts.module, "commit": commit, "selection": MODULES[opts.module],
+                       "cpu_limit_s": opts.cpu_limit, "mutants": len(names), "status": {n: None for n in names}}
+    else:
+        state = json.loads(out.read_text())
+    todo = [n for n, s in state["status"].items() if s is None]
+    if opts.names is not None:
+        wanted = {line.split()[0] for line in opts.names.read_text().splitlines() if line.strip()}
+        todo = [n for n in todo if n in wanted]
+    args = ["-x", "-q", "-p", "no:cacheprovider", "-m", "not slow", *MODULES[opts.module]]
+    os.chdir(dst)
+    sys.path.insert(0, str(dst))
+    os.environ.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", MUTANT_UNDER_TEST="")
+    import gymnasium  # noqa: F401  (the heavy imports once, before forking)
+    import numpy  # noqa: F401
+    import sklearn  # noqa: F401
+    import torch  # noqa: F401
+
+    import gym_transfer
+
+    if not gym_transfer.__file__.startswith(str(dst)):
+        raise SystemExit(f"gym_transfer was imported from {gym_transfer.__file__}, not from the copy in {dst}")
+    clean = _run_one("", args, opts.cpu_limit * 4)
+    if clean != "survived":
+        raise SystemExit(f"the selection does not pass with no mutant active ({clean}): fix that first")
+    for i, name in enumerate(todo, 1):
+        t0 = time.time()
+        state["status"][name] = _run_one(name, args, opts.cpu_limit)
+        tmp = out.with_suffix(".tmp")
+        tmp.write_text(json.dumps(state, indent=1))
+        tmp.replace(out)
+        print(f"[{i}/{len(todo)}] {state['status'][name]} {name} {time.time() - t0:.1f}s", flush=True)
+    counts: dict[str, int] = {}
+    for s in state["status"].values():
+        counts[str(s)] = counts.get(str(s), 0) + 1
+    print(json.dumps({"module": opts.module, "commit": state["commit"], "mutants": state["mutants"], **counts}))
+    return counts
+
+
+if __name__ == "__main__":
+    main()
