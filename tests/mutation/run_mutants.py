@@ -33,7 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run_mutmut import MODULES  # noqa: E402
+from run_mutmut import MODULES, _counts  # noqa: E402
 
 
 def module_path(module: str) -> str:
@@ -131,9 +131,7 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         tmp.write_text(json.dumps(state, indent=1))
         tmp.replace(out)
         print(f"[{i}/{len(todo)}] {state['status'][name]} {name} {time.time() - t0:.1f}s", flush=True)
-    counts: dict[str, int] = {}
-    for s in state["status"].values():
-        counts[str(s)] = counts.get(str(s), 0) + 1
+    counts = _counts({name: str(s) for name, s in state["status"].items()})
     print(json.dumps({"module": opts.module, "commit": state["commit"], "mutants": state["mutants"], **counts}))
     return counts
 
