@@ -106,7 +106,7 @@ def _parse(text: str, typ: type) -> Any:
 def _header(path: Path) -> list[str] | None:
     if not path.exists() or path.stat().st_size == 0:
         return None
-    with path.open(newline="") as fh:
+    with path.open(newline="", encoding="utf-8") as fh:
         return next(csv.reader(fh), None)
 
 
@@ -131,7 +131,7 @@ def append_rows(
         _rewrite(path, read_rows(path, latest_only=False, schema=schema, key=()), columns)
         header = columns
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a", newline="") as fh:
+    with path.open("a", newline="", encoding="utf-8") as fh:  # as _rewrite: χ, → whatever the locale
         writer = csv.writer(fh)
         if header is None:
             writer.writerow(columns)
@@ -178,7 +178,7 @@ def read_rows(
     path = Path(path)
     if not path.exists():
         return []
-    with path.open(newline="") as fh:
+    with path.open(newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         fields = reader.fieldnames or []
         missing = set(key) - set(fields)

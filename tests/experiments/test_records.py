@@ -197,3 +197,32 @@ def test_a_schema_type_outside_the_four_is_named_by_its_name_in_the_error(tmp_pa
     msg = f"{path} is not a valid sweep CSV: line 2, column 'x' holds 'abc', not float32."
     with pytest.raises(ValueError, match=re.escape(msg)):
         read_rows(path, schema=schema, key=KEY)
+
+
+def test_non_ascii_text_round_trips_under_an_ascii_locale(tmp_path):
+    # append_rows and read_rows use UTF-8 as _rewrite (atomic_write) does, whatever the locale:
+    # with the locale's encoding, an ASCII locale could not append "χ", and a file migrated by
+    # _rewrite (UTF-8) would be read back as mojibake under a Latin-1 one
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "rows.csv"
+    text = "χ → TrLSPI: ‖w‖ = ∞"
+    script = (
+        "import sys\n"
+        "from gym_transfer.experiments.records import append_rows, read_rows\n"
+        "schema = {'pair': (str, ''), 'n': (int, ''), 'seed': (int, ''), 'error': (str, '')}\n"
+        "path, text = sys.argv[1], sys.argv[2].encode('ascii').decode('unicode_escape')\n"
+        "append_rows(path, [{'pair': text, 'n': 1, 'seed': 0, 'error': text}], schema=schema)\n"
+        "row, = read_rows(path, schema=schema, key=('pair', 'n', 'seed'))\n"
+        "assert row['pair'] == row['error'] == text, row\n"
+        "import locale; print(locale.getpreferredencoding(False))\n"
+    )
+    env = {**os.environ, "LC_ALL": "C", "LANG": "C", "PYTHONCOERCECLOCALE": "0", "PYTHONUTF8": "0"}
+    arg = text.encode("unicode_escape").decode("ascii")
+    out = subprocess.run([sys.executable, "-X", "utf8=0", "-c", script, str(path), arg],
+                         env=env, capture_output=True, text=True, encoding="utf-8")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().lower() in ("ansi_x3.4-1968", "ascii", "us-ascii")  # the locale really was ASCII
+    assert path.read_bytes().decode("utf-8").splitlines()[1].startswith(text)
