@@ -445,10 +445,9 @@ def simulate(
         for i, s in enumerate(states):
             obs, _ = env.reset(options={"state": s})
             if not np.allclose(obs, s, atol=1e-6):
-                raise TypeError(
-                    f"mode='simulate' needs an env whose reset(options={{'state': s}}) sets the "
-                    f"state exactly; {type(env.unwrapped).__name__} does not. Use mode='nearest'."
-                )
+                raise param_error("env", owner, "an env whose reset(options={'state': s}) sets the state "
+                                  "exactly, for mode='simulate' (else use mode='nearest')",
+                                  type(env.unwrapped).__name__, TypeError)
             nxt[i], rew[i], term[i], _, _ = env.step(int(actions[i]))
     return Transitions(obs=states, actions=actions, rewards=rew, next_obs=nxt, terminated=term,
                        truncated=~term, action_values=action_values(env))

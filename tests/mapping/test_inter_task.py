@@ -9,6 +9,7 @@ from sklearn.exceptions import ConvergenceWarning
 
 import gym_transfer  # noqa: F401  (registers the envs)
 from gym_transfer import Transitions, collect_transitions
+from gym_transfer.exceptions import ParameterTypeError
 from gym_transfer.mapping import InterTaskMapping
 
 SMALL = dict(n_atoms=20, n_pseudo_inputs=15, gp_max_iter=15, sc_max_iter=5, verbose=0)
@@ -133,7 +134,8 @@ def test_builtin_envs_and_wider_source():
     back = _fit(ac, cp)  # source wider than target
     assert back.predict(ac.triplets()[:3]).shape == (3, 9)
     assert set(back.decode_actions(back.predict(ac.triplets()))) <= {0, 1}
-    with pytest.raises(TypeError, match="sets the state exactly"):
+    with pytest.raises(ParameterTypeError, match=r"^The 'env' parameter of InterTaskMapping.transfer must be an env "
+                       r"whose reset\(.*sets the state exactly.*Got 'AcrobotEnv' instead.$"):
         chi.transfer(cp[:2], mode="simulate", env=gym.make("Acrobot-v1"))
 
 

@@ -12,6 +12,7 @@ import pytest
 import gym_transfer  # noqa: F401  (registers the envs)
 from gym_transfer import Transitions, collect_transitions
 from gym_transfer.agents import PolynomialBasis, TrLSPI
+from gym_transfer.exceptions import ParameterTypeError
 from gym_transfer.mapping import InterTaskMapping
 from gym_transfer.mapping.base import Mapping
 from gym_transfer.mapping.transfer import (
@@ -427,9 +428,9 @@ def test_simulate_seeds_a_stochastic_env_from_the_generator():
 
 
 def test_simulate_refuses_an_env_that_does_not_take_the_state_exactly():
-    msg = ("mode='simulate' needs an env whose reset(options={'state': s}) sets the state exactly; _PlainEnv does "
-           "not. Use mode='nearest'.")
-    with pytest.raises(TypeError, match="^" + re.escape(msg) + "$"):
+    msg = ("The 'env' parameter of X must be an env whose reset(options={'state': s}) sets the state exactly, "
+           "for mode='simulate' (else use mode='nearest'). Got '_PlainEnv' instead.")
+    with pytest.raises(ParameterTypeError, match="^" + re.escape(msg) + "$"):
         simulate(np.zeros((2, 2)), np.array([0, 1]), _PlainEnv(shift=1e-5), np.random.default_rng(0), "X")
     # within atol=1e-6 it is taken
     assert len(simulate(np.zeros((2, 2)), np.array([0, 1]), _PlainEnv(shift=5e-7), np.random.default_rng(0), "X")) == 2
