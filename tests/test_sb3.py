@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from _scripts import load_script
 from stable_baselines3 import DQN, PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import KVWriter, Logger
@@ -344,15 +345,7 @@ def test_docstring_examples():
 
 # ------------------------------------------------------------ example, bench
 def _load_script(path: str):
-    import importlib.util
-    from pathlib import Path
-
-    file = Path(__file__).resolve().parents[1] / path
-    spec = importlib.util.spec_from_file_location(file.stem, file)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(path)
 
 
 TINY_MAPPING = ["--n-source", "300", "--n-target", "200", "--n-transfer", "200", "--sarsa-episodes", "3"]

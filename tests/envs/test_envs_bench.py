@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
+
+from _scripts import load_script
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_envs.py"
 
 
 def test_bench_envs_quick_runs(capsys) -> None:  # noqa: ANN001
-    spec = importlib.util.spec_from_file_location("bench_envs", BENCH)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script(BENCH)
     result = module.main(["--quick"])
     out = capsys.readouterr().out
     assert "| **ratio** (goal >= 0.9) |" in out and "collect_transitions" in out

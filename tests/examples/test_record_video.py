@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).resolve().parents[2]
+from _scripts import load_script
 
 pytest.importorskip("moviepy")
 pytest.importorskip("pygame")
 
 
 def test_record_video_writes_an_mp4(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("record_video", ROOT / "examples" / "record_video.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("examples/record_video.py")
     video = module.main(["--out", str(tmp_path / "videos"), "--max-steps", "40"])
     data = video.read_bytes()
     assert video.suffix == ".mp4" and b"ftyp" in data[:16] and len(data) > 2_000  # an MP4 with frames

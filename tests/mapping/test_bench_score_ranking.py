@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -15,18 +14,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _scripts import load_script
 
 from gym_transfer.mapping import HandCodedMapping
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 def _load() -> Any:
-    spec = importlib.util.spec_from_file_location("bench_score_ranking", ROOT / "benchmarks" / "bench_score_ranking.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/bench_score_ranking.py")
 
 
 bs = _load()

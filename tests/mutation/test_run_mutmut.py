@@ -7,11 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
+from _scripts import load_script
 
-_spec = importlib.util.spec_from_file_location("run_mutmut", Path(__file__).with_name("run_mutmut.py"))
-assert _spec is not None and _spec.loader is not None
-run_mutmut = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(run_mutmut)
+run_mutmut = load_script(Path(__file__).with_name("run_mutmut.py"))
 
 
 def test_mutant_names_of_methods_and_functions():
@@ -115,11 +113,7 @@ def test_no_widen_skips_the_second_pass_only(tmp_path, monkeypatch, capsys, argv
 
 
 def _load_plant():
-    spec = importlib.util.spec_from_file_location("plant", Path(__file__).with_name("plant.py"))
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(Path(__file__).with_name("plant.py"))
 
 
 def test_plant_applies_mutmuts_dedented_hunk_at_the_methods_indentation():
