@@ -16,7 +16,14 @@ same mutants without ``mutmut run``:
 3. it writes ``results.json`` there after every mutant (rerunning resumes), with the commit, the
    selection, the limit and each mutant's status.
 
-Usage: ``python tests/mutation/run_mutants.py mapping/projection [--names FILE] [--cpu-limit S]``.
+With ``--by-file``, one more run first, in mutmut's ``"stats"`` mode, finds which of the selection's
+test files reach each mutated function; each mutant then runs only those files' selected tests (in
+the same order), and a mutant no selected test reaches is ``"no tests"`` (it would survive the whole
+selection). Only a test whose file reaches the function in the clean run can see the mutant, since
+the mutant changes nothing outside that function; the file, not the single test, is kept so that
+module fixtures charged to another test still run.
+
+Usage: ``python tests/mutation/run_mutants.py mapping/projection [--names FILE] [--cpu-limit S] [--by-file]``.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,7 +73,7 @@ def build(module: str, dst: Path) -> list[str]:
     return [f"{dotted}.{name}" for name in mutated.mutant_names]
 
 
-def _run_one(name: str, args: list[str], cpu_limit: int) -> str:
+def _run_one(name: str, args: list[str], cpu_limit: int, plugins: list[object] | None = None) -> str:
     pid = os.fork()
     if pid == 0:  # the child: one pytest run with the mutant active
         os.environ["MUTANT_UNDER_TEST"] = name
@@ -75,7 +83,7 @@ def _run_one(name: str, args: list[str], cpu_limit: int) -> str:
         os.dup2(fd, 2)
         import pytest
 
-        os._exit(int(pytest.main(args)))
+        os._exit(int(pytest.main(args, plugins=plugins or [])))
     _, status = os.waitpid(pid, 0)
     rc = os.waitstatus_to_exitcode(status)
     if rc == 1:
@@ -87,12 +95,90 @@ def _run_one(name: str, args: list[str], cpu_limit: int) -> str:
     return f"exit {rc}"
 
 
+class _FilesReached:
+    """A pytest plugin for mutmut's ``"stats"`` run: which test files reach each mutated function.
+
+    With ``MUTANT_UNDER_TEST="stats"`` every trampoline records its function in mutmut's
+    ``state()._stats``. What was recorded while a test ran (its fixtures' setup included) is
+    charged to the test's file; what was recorded before the first test (collection, e.g. a
+    parametrisation computed at import) is charged to every file, as ``"*"``.
+    """
+
+    def __init__(self) -> None:
+        self.files: dict[str, set[str]] = {}
+        self.started = False
+
+    def _charge(self, file: str) -> None:
+        from mutmut.state import state
+
+        for function in state()._stats:
+            self.files.setdefault(function, set()).add(file)
+        state()._stats.clear()
+
+    def pytest_runtest_logstart(self, nodeid: str, location: object) -> None:
+        if not self.started:
+            self._charge("*")
+            self.started = True
+
+    def pytest_runtest_teardown(self, item: Any, nextitem: object) -> None:
+        self._charge(str(item.nodeid).split("::", 1)[0])
+
+
+def files_reached(args: list[str], out: Path) -> dict[str, list[str]]:
+    """Run the selection once in a forked child in mutmut's ``"stats"`` mode; return, per mutated
+    function (``module.function`` as mutmut's trampolines name it), the test files that reach it
+    (``"*"``: every file). Also written to ``out``."""
+    pid = os.fork()
+    if pid == 0:
+        os.environ["MUTANT_UNDER_TEST"] = "stats"
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        import pytest
+
+        plugin = _FilesReached()
+        rc = int(pytest.main(args, plugins=[plugin]))
+        out.write_text(json.dumps({f: sorted(files) for f, files in plugin.files.items()}, indent=1))
+        os._exit(rc)
+    _, status = os.waitpid(pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit("the selection does not pass in mutmut's stats mode: fix that first")
+    return json.loads(out.read_text())
+
+
+class _OnlyFiles:
+    """A pytest plugin that deselects every collected test outside ``files`` (``"*"``: keep all),
+    so a mutant runs the selection's own tests, in the same order, of the files that reach it."""
+
+    def __init__(self, files: list[str]) -> None:
+        self.files = set(files)
+
+    def pytest_collection_modifyitems(self, config: Any, items: list[Any]) -> None:
+        if "*" in self.files:
+            return
+        keep = [item for item in items if item.nodeid.split("::", 1)[0] in self.files]
+        drop = [item for item in items if item.nodeid.split("::", 1)[0] not in self.files]
+        if drop:
+            config.hook.pytest_deselected(items=drop)
+            items[:] = keep
+
+
+def function_of(mutant: str) -> str:
+    """The function key of a mutant's name, as mutmut's trampolines record it
+    (``pkg.mod.x_f__mutmut_3`` -> ``pkg.mod.x_f``)."""
+    return mutant.partition("__mutmut_")[0]
+
+
 def main(argv: list[str] | None = None) -> dict[str, object]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("module", choices=sorted(MODULES))
     parser.add_argument("--names", type=Path, help="a file of mutant names (one per line) to run; default: all")
     parser.add_argument("--cpu-limit", type=int, default=120, help="CPU seconds a mutant's run may use (default 120)")
     parser.add_argument("--rebuild", action="store_true", help="build the copy again (forgets the results)")
+    parser.add_argument("--by-file", action="store_true",
+                        help="run each mutant on the selection's test files that reach its function (found by one "
+                             "run in mutmut's stats mode), not on the whole selection; a mutant no selected test "
+                             "reaches is 'no tests'")
     opts = parser.parse_args(argv)
     dst = ROOT / "build" / "mutation_fork" / opts.module.replace("/", "__")
     out = dst / "results.json"
@@ -124,9 +210,18 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     clean = _run_one("", args, opts.cpu_limit * 4)
     if clean != "survived":
         raise SystemExit(f"the selection does not pass with no mutant active ({clean}): fix that first")
+    reached: dict[str, list[str]] | None = None
+    if opts.by_file:
+        reached = files_reached(args, dst / "files_reached.json")
+        state["by_file"] = True
     for i, name in enumerate(todo, 1):
         t0 = time.time()
-        state["status"][name] = _run_one(name, args, opts.cpu_limit)
+        if reached is None:
+            state["status"][name] = _run_one(name, args, opts.cpu_limit)
+        elif function_of(name) not in reached:
+            state["status"][name] = "no tests"
+        else:
+            state["status"][name] = _run_one(name, args, opts.cpu_limit, [_OnlyFiles(reached[function_of(name)])])
         tmp = out.with_suffix(".tmp")
         tmp.write_text(json.dumps(state, indent=1))
         tmp.replace(out)

@@ -52,3 +52,61 @@ def test_a_collection_error_is_neither_killed_nor_survived(tmp_path):
 def test_envs_modules_are_mutated_where_the_package_installs_them():
     assert run_mutants.module_path("envs/mountain_car") == "gym_transfer/envs/mountain_car.py"
     assert run_mutants.module_path("mapping/projection") == "gym_transfer/mapping/projection.py"
+
+
+def test_a_mutants_function_is_the_name_trampolines_record():
+    assert run_mutants.function_of("gym_transfer.agents.basis.xǁPolynomialBasisǁ__init____mutmut_13") == \
+        "gym_transfer.agents.basis.xǁPolynomialBasisǁ__init__"
+    assert run_mutants.function_of("gym_transfer.sb3.x__check_model__mutmut_1") == "gym_transfer.sb3.x__check_model"
+
+
+@pytest.fixture
+def two_files(tmp_path, monkeypatch):
+    """Two probe files that record "hits" in a stand-in for mutmut's state, as trampolines do in
+    its stats mode: a.py's test hits f, b.py's tests hit g (one through a module fixture) and b.py
+    hits h at import (collection); b.py's second test fails under the mutant 'bad'."""
+    import types
+
+    class _State:
+        _stats: set[str] = set()
+
+    fake = types.ModuleType("mutmut.state")
+    fake.state = lambda: _State  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "mutmut", types.ModuleType("mutmut"))
+    monkeypatch.setitem(sys.modules, "mutmut.state", fake)
+    (tmp_path / "test_a.py").write_text(
+        "from mutmut.state import state\n"
+        "def test_a():\n"
+        "    state()._stats.add('f')\n"
+    )
+    (tmp_path / "test_b.py").write_text(
+        "import os\n"
+        "import pytest\n"
+        "from mutmut.state import state\n"
+        "state()._stats.add('h')\n"
+        "@pytest.fixture(scope='module')\n"
+        "def fit():\n"
+        "    state()._stats.add('g')\n"
+        "def test_b1(fit):\n"
+        "    pass\n"
+        "def test_b2(fit):\n"
+        "    assert os.environ['MUTANT_UNDER_TEST'] != 'bad'\n"
+    )
+    return tmp_path, ["-q", "-p", "no:cacheprovider", "-p", "no:randomly", "--rootdir", str(tmp_path),
+                      str(tmp_path / "test_a.py"), str(tmp_path / "test_b.py")]
+
+
+def test_the_stats_run_charges_each_hit_to_its_tests_file_and_collection_hits_to_every_file(two_files):
+    tmp_path, args = two_files
+    reached = run_mutants.files_reached(args, tmp_path / "reached.json")
+    # g is hit only in test_b1's setup of the module fixture, yet test_b2 (which would see the
+    # mutant) is in the same file, so the file is kept
+    assert reached == {"f": ["test_a.py"], "g": ["test_b.py"], "h": ["*"]}
+
+
+def test_a_mutant_runs_only_the_files_that_reach_its_function(two_files):
+    _, args = two_files
+    assert run_mutants._run_one("bad", args, 60, [run_mutants._OnlyFiles(["test_a.py"])]) == "survived"
+    assert run_mutants._run_one("bad", args, 60, [run_mutants._OnlyFiles(["test_b.py"])]) == "killed"
+    assert run_mutants._run_one("bad", args, 60, [run_mutants._OnlyFiles(["*"])]) == "killed"
+    assert run_mutants._run_one("good", args, 60, [run_mutants._OnlyFiles(["test_b.py"])]) == "survived"
