@@ -152,9 +152,9 @@ def test_lasso_cd_gap_threshold_is_inclusive():
 # ----------------------------------------------------------------- lasso_kkt_violation
 def _ref_kkt(X, D, U, alpha):
     worst = 0.0
-    for x, u in zip(X, U):
+    for x, u in zip(X, U, strict=True):
         g = D @ (x - D.T @ u)
-        for gj, uj in zip(g, u):
+        for gj, uj in zip(g, u, strict=True):
             v = abs(gj - alpha * np.sign(uj)) if uj != 0 else max(abs(gj) - alpha, 0.0)
             worst = max(worst, v)
     return worst
@@ -288,9 +288,9 @@ def test_lasso_passes_other_warnings_on_unchanged(monkeypatch):
     line = {}
 
     def encode(*args, **kwargs):
-        warnings.warn("not converged", ConvergenceWarning)
+        warnings.warn("not converged", ConvergenceWarning, stacklevel=1)
         line["no"] = encode.__code__.co_firstlineno + 3
-        warnings.warn("a note from the solver", UserWarning)  # this line
+        warnings.warn("a note from the solver", UserWarning, stacklevel=1)  # this line
         return real(*args, **kwargs)
 
     monkeypatch.setattr(sklearn.decomposition, "sparse_encode", encode)
