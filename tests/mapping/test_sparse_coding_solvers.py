@@ -283,25 +283,36 @@ def test_lasso_returns_float64_codes_for_float32_input():
     assert U.dtype == np.float64 and U.shape == (12, 6)
 
 
-def test_lasso_passes_other_warnings_on_unchanged(monkeypatch):
+def _solver_with_notes(monkeypatch):
+    """sparse_encode emitting one convergence report and the same note from two lines."""
     real = sklearn.decomposition.sparse_encode
-    line = {}
+    first = _solver_with_notes.__code__.co_firstlineno + 7  # the line of the first note
 
     def encode(*args, **kwargs):
         warnings.warn("not converged", ConvergenceWarning, stacklevel=1)
-        line["no"] = encode.__code__.co_firstlineno + 3
-        warnings.warn("a note from the solver", UserWarning, stacklevel=1)  # this line
+        warnings.warn("a note from the solver", UserWarning, stacklevel=1)
+        warnings.warn("a note from the solver", UserWarning, stacklevel=1)
         return real(*args, **kwargs)
 
     monkeypatch.setattr(sklearn.decomposition, "sparse_encode", encode)
+    return first
+
+
+@pytest.mark.parametrize(("action", "lines"), [("always", [0, 1]), ("default", [0, 1]), ("module", [0]),
+                                               ("ignore", [])])
+def test_lasso_passes_other_warnings_on_unchanged(monkeypatch, action, lines):
+    # Each note comes out with its own category, text, file and line, under the caller's
+    # filters as if the solver had warned directly: "module" shows one of the two same
+    # texts, "ignore" none. The convergence report is counted and never shown.
+    first = _solver_with_notes(monkeypatch)
     X, D = _problem()
     D /= np.linalg.norm(D, axis=1, keepdims=True)
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+        warnings.simplefilter(action)
         _, n_bad = lasso(X, D, 0.05)
-    assert n_bad == 1  # the stand-in's one convergence report, counted
+    assert n_bad == 1
     assert [(w.category, str(w.message), w.filename, w.lineno) for w in caught] == [
-        (UserWarning, "a note from the solver", __file__, line["no"])
+        (UserWarning, "a note from the solver", __file__, first + i) for i in lines
     ]
 
 
