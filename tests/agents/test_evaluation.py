@@ -115,9 +115,13 @@ def test_cartpole_terminations_and_caps_on_the_step_path():
 def test_the_cap_is_the_smaller_of_max_steps_and_the_time_limit():
     env = gym.make("PoleSwingUp-v0", max_episode_steps=30)
     hold = lambda obs: 0  # noqa: E731
+    # the cart-centring rule stays on the track for more than 30 steps from these starts
+    # (measured: holding action 0 leaves it after 13 and 11, which no cap would test)
+    centre = lambda obs: int(obs[0] + obs[1] < 0)  # noqa: E731
     for vec in (True, False):
-        assert set(evaluate(hold, env, 2, seed=0, max_steps=500, vectorized=vec).lengths.tolist()) <= set(range(31))
-        assert evaluate(hold, env, 2, seed=0, max_steps=30, vectorized=vec).lengths.max() <= 30
+        for max_steps, cap in ((500, 30), (29, 29)):
+            res = evaluate(centre, env, 4, seed=0, max_steps=max_steps, vectorized=vec)
+            assert res.lengths.tolist() == [cap] * 4 and not res.terminated.any()
     capped = evaluate(hold, env, 2, seed=0, max_steps=3)
     assert capped.lengths.tolist() == [3, 3] and not capped.terminated.any()
     # a TimeLimit applied by hand (no spec) is found by walking the wrappers

@@ -77,7 +77,7 @@ MODULES: dict[str, list[str]] = {
                     _LOADERS, _INVALID, _WARNINGS],
     "agents/sarsa": ["tests/agents/test_sarsa.py", "tests/agents/test_sarsa_logic.py", _LOADERS, _INVALID],
     "agents/basis": ["tests/agents/test_basis.py", "tests/agents/test_basis_round_trip.py"],
-    "agents/evaluation": ["tests/agents/test_evaluation.py", _INVALID],
+    "agents/evaluation": ["tests/agents/test_evaluation.py", "tests/agents/test_evaluation_contract.py", _INVALID],
     "transitions": ["tests/test_transitions.py", _LOADERS, _INVALID, _WARNINGS],
     "experiments/records": ["tests/experiments/test_records.py", "tests/experiments/test_report_synthetic.py",
                             "tests/experiments/test_sweep_resume_false.py"],
