@@ -38,6 +38,19 @@ def _message(excinfo) -> str:
     return str(excinfo.value)
 
 
+# --------------------------------------------------------------- defaults
+def test_defaults_are_the_documented_ones():
+    """Sutton & Barto's Mountain Car setting (8 tilings of 8×8, α = 0.5 for the whole
+    estimate, λ = 0.9, γ = 1, step cost 1, Q₀ = 0, no ε), silent. (The docstring check in
+    tests/test_documented_defaults.py reads the signature; this one what the agent uses.)"""
+    agent = SarsaLambda(gym.make("gym_transfer/MountainCar-v0"))
+    assert (agent.alpha, agent.lambda_, agent.gamma, agent.epsilon, agent.step_cost, agent.q_init) == \
+        (0.5, 0.9, 1.0, 0.0, 1.0, 0.0)
+    assert agent.verbose == 0 and agent.random_state is None
+    assert agent.tiles.n_tilings == 8 and agent.tiles.tiles_per_dim.tolist() == [8, 8]
+    assert agent.tiles.offsets == "asymmetric"
+
+
 # --------------------------------------------------------------- the tile box
 def test_default_tile_box_is_the_finite_observation_space_not_the_sampling_bounds():
     # MountainCar's observation space reaches x = 0.6, its sampling box only 0.5: SARSA
