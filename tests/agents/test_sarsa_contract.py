@@ -315,7 +315,7 @@ def test_progress_bar_counts_episodes(monkeypatch, verbose, budget, total, updat
 
 # --------------------------------------------------------------- refusals, exactly
 MC = "gym_transfer/MountainCar-v0"
-CONSTRUCTOR_ERRORS = [
+CONSTRUCTOR_ERRORS: list[tuple[dict, type, str]] = [
     (dict(alpha=0.0), ValueError, "The 'alpha' parameter of SarsaLambda must be in (0.0, inf]. Got 0.0 instead."),
     (dict(alpha="a"), TypeError, "The 'alpha' parameter of SarsaLambda must be a real number. Got 'a' instead."),
     (dict(lambda_=-0.1), ValueError, "The 'lambda_' parameter of SarsaLambda must be in [0.0, 1.0]. Got -0.1 instead."),
