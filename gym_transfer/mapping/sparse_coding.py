@@ -89,7 +89,7 @@ def lasso(
         Atoms as rows, unit norm.
     alpha : float
     init : ndarray of shape (n, k), optional
-        Warm start.
+        Warm start (not modified: ``sparse_encode`` fits into its ``init``, so a copy is passed).
     max_iter : int
         Coordinate-descent sweeps per sample. (No ``tol``: ``sparse_encode`` fixes the
         duality-gap tolerance of its coordinate descent; a ``tol`` here would do nothing.)
@@ -106,7 +106,8 @@ def lasso(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConvergenceWarning)
         U = sparse_encode(
-            X, D, gram=D @ D.T, algorithm="lasso_cd", alpha=alpha, init=init,
+            X, D, gram=D @ D.T, algorithm="lasso_cd", alpha=alpha,
+            init=None if init is None else np.array(init, dtype=np.float64),
             max_iter=max_iter, check_input=False, positive=False,
         )
     n_bad = sum(issubclass(w.category, ConvergenceWarning) for w in caught)
@@ -263,7 +264,7 @@ def learn_dictionary(
     max_iter : int
         Outer iterations.
     tol : float
-        Stop when the objective falls by less than ``tol`` (relative) in one iteration.
+        Stop when the objective falls by at most ``tol`` (relative) in one iteration.
     inner_sweeps : int
         Warm-started coordinate-descent sweeps of the codes per outer iteration.
     rng : numpy Generator, optional

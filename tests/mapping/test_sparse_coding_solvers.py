@@ -260,6 +260,20 @@ def test_lasso_warm_start_is_used():
     np.testing.assert_allclose(warm, opt, atol=1e-6)
 
 
+def test_lasso_leaves_its_warm_start_unchanged():
+    # sklearn's sparse_encode fits into the init it is given (coef_ = init, in place); lasso's
+    # caller keeps its array, as with lasso_cd, and a second call from the same start is the same
+    X, D = _problem()
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    start = np.random.default_rng(3).normal(size=(X.shape[0], D.shape[0])) * 0.1
+    kept = start.copy()
+    first, _ = lasso(X, D, 0.05, init=start, max_iter=3)
+    np.testing.assert_array_equal(start, kept)
+    again, _ = lasso(X, D, 0.05, init=start, max_iter=3)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, start)  # it did move from its start
+
+
 def test_lasso_default_cap_is_2000_sweeps():
     # nearly collinear atoms and a small α: coordinate descent is slow, and no sample
     # reaches sklearn's tolerance in 2000 sweeps, so the cap decides the codes
