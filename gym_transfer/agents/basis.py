@@ -375,12 +375,16 @@ class OneHotBasis(Basis):
 
 
 def basis_from_state(config: dict[str, Any], arrays: dict[str, np.ndarray]) -> Basis:
-    """Rebuild a basis from :meth:`Basis.get_state` output (used by the agents' load)."""
+    """Rebuild a basis from :meth:`Basis.get_state` output (used by the agents' load).
+
+    The counts go to the constructors as saved, which check them as they check user
+    input (a saved ``degree`` of 2.5 is refused, not truncated to 2).
+    """
     kind = config.get("type")
     if kind == "PolynomialBasis":
         return PolynomialBasis(
-            int(config["obs_dim"]),
-            int(config["degree"]),
+            config["obs_dim"],
+            config["degree"],
             interaction=bool(config["interaction"]),
             include_constant=bool(config["include_constant"]),
             low=arrays.get("low"),
@@ -389,7 +393,7 @@ def basis_from_state(config: dict[str, Any], arrays: dict[str, np.ndarray]) -> B
     if kind == "RBFBasis":
         return RBFBasis(arrays["centers"], arrays["widths"], include_constant=bool(config["include_constant"]))
     if kind == "OneHotBasis":
-        return OneHotBasis(int(config["n_states"]), include_constant=bool(config["include_constant"]))
+        return OneHotBasis(config["n_states"], include_constant=bool(config["include_constant"]))
     raise ValueError(f"Unknown basis type {kind!r} in saved file.")
 
 

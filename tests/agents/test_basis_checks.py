@@ -195,3 +195,19 @@ def test_rebuilt_from_state_with_every_option(name):
 def test_corrupt_states_are_refused(config, arrays, error, match):
     with pytest.raises(error, match=match):
         basis_from_state(config, arrays)
+
+
+@pytest.mark.parametrize(
+    ("config", "param", "owner", "got"),
+    [
+        ({"type": "PolynomialBasis", "obs_dim": 2, "degree": 2.5, "interaction": True, "include_constant": True},
+         "degree", "PolynomialBasis", "2.5"),
+        ({"type": "PolynomialBasis", "obs_dim": True, "degree": 2, "interaction": True, "include_constant": True},
+         "obs_dim", "PolynomialBasis", "True"),
+        ({"type": "OneHotBasis", "n_states": 3.7, "include_constant": False}, "n_states", "OneHotBasis", "3.7"),
+        ({"type": "OneHotBasis", "n_states": "3", "include_constant": False}, "n_states", "OneHotBasis", "'3'"),
+    ],
+)
+def test_a_saved_count_that_is_not_an_int_is_refused_not_truncated(config, param, owner, got):
+    with pytest.raises(ParameterTypeError, match=_msg(param, owner, "an int >= 1", got)):
+        basis_from_state(config, {})

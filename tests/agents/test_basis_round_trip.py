@@ -7,6 +7,10 @@ these tests use asymmetric bounds, every non-default option and random points.
 
 from __future__ import annotations
 
+import json
+import re
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -60,6 +64,33 @@ def test_lspi_save_load_keeps_the_basis(name, tmp_path):
     np.testing.assert_array_equal(again.q_values(x), agent.q_values(x))
     np.testing.assert_array_equal(again.predict(x)[0], agent.predict(x)[0])
     assert np.ptp(agent.q_values(x)) > 0  # a non-trivial Q, so equality means something
+
+
+@pytest.mark.parametrize(
+    ("basis", "key", "value", "got"),
+    [
+        # int(2.5) made this a degree-2 basis again, whose weights then fitted: the file loaded
+        (PolynomialBasis(3, 2, low=[-1.0, 0.0, -5.0], high=[2.0, 4.0, -1.0]), "degree", 2.5, "2.5"),
+        (BASES["poly-pure-powers"], "degree", "4", "'4'"),
+        (BASES["poly-no-bounds"], "obs_dim", 3.0, "3.0"),
+    ],
+)
+def test_lspi_load_refuses_a_saved_count_that_is_not_an_int(basis, key, value, got, tmp_path):
+    """A loader is as strict as the constructor (``_io.loading``): a tampered count is
+    refused with the constructor's message, not truncated by ``int()`` into a basis that
+    loads (each case loaded before the fix)."""
+    env = _ToyEnv()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # max_iter=2: not converged
+        agent = LSPI(env, basis=basis, max_iter=2, ridge=1e-3).fit(collect_transitions(env, 100, seed=0))
+    with np.load(agent.save(tmp_path / "agent"), allow_pickle=False) as d:
+        content = {k: d[k] for k in d.files}
+    meta = json.loads(str(content.pop("__meta__")))
+    meta["basis"][key] = value
+    np.savez(tmp_path / "tampered.npz", __meta__=np.array(json.dumps(meta)), **content)
+    reason = f"The '{key}' parameter of PolynomialBasis must be an int >= 1. Got {got} instead."
+    with pytest.raises(ValueError, match=re.escape(reason) + "$"):
+        LSPI.load(tmp_path / "tampered.npz", env)
 
 
 class _ToyEnv(gym.Env):
