@@ -274,6 +274,19 @@ def test_lasso_leaves_its_warm_start_unchanged():
     assert not np.array_equal(first, start)  # it did move from its start
 
 
+def test_lasso_takes_an_integer_or_float32_warm_start_as_float64():
+    # the copy lasso passes to sparse_encode is float64: an int64 start kept as int64 has its
+    # iterates truncated inside scikit-learn's warm-started Lasso (codes off by about 1), a
+    # float32 one rounded (off by about 1e-7)
+    X, D = _problem()
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    normal = np.random.default_rng(4).normal(size=(X.shape[0], D.shape[0]))
+    for start, dtype in ((np.round(normal * 2), np.int64), (normal.astype(np.float32).astype(np.float64), np.float32)):
+        want, _ = lasso(X, D, 0.05, init=start, max_iter=3)
+        got, _ = lasso(X, D, 0.05, init=start.astype(dtype), max_iter=3)
+        np.testing.assert_array_equal(got, want)
+
+
 def test_lasso_default_cap_is_2000_sweeps():
     # nearly collinear atoms and a small α: coordinate descent is slow, and no sample
     # reaches sklearn's tolerance in 2000 sweeps, so the cap decides the codes
