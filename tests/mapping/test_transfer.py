@@ -89,8 +89,10 @@ def test_mode_rules():
         check_mode(TransferOptions(actions="all"), "nearest", "X")
     with pytest.raises(ValueError, match=r"'k_nearest' parameter of X must be left at its default"):
         check_mode(TransferOptions(k_nearest=4), "simulate", "X")
-    with pytest.raises(TypeError, match=r"unexpected transfer option\(s\): mix_fraction"):
+    with pytest.raises(TypeError, match=r"^X got unexpected transfer option\(s\): mix_fraction\.$"):
         TransferOptions.from_kwargs("X", mix_fraction=0.5)
+    with pytest.raises(TypeError, match=r"^X got unexpected transfer option\(s\): mix, zeta\.$"):  # sorted, ", "
+        TransferOptions.from_kwargs("X", zeta=1, mix=0.5)
 
 
 # ------------------------------------------------------------ the pure steps
