@@ -272,10 +272,10 @@ class SarsaLambda:
     def load(cls, path: str | os.PathLike[str], env: gym.Env) -> SarsaLambda:
         """Load a saved agent for ``env`` (which must match its observation width and
         number of actions). Raises ValueError on a corrupt or foreign file."""
-        meta, arrays = read_npz(path, _FORMAT, _VERSION)
+        meta, arrays = read_npz(path, _FORMAT, _VERSION, required=("weights", "tile_low"))  # read before the env check
         spec = env_spec(env, cls.__name__)
-        saved_w = np.asarray(arrays.get("weights", np.zeros((0, 0))))
-        saved_d = np.asarray(arrays.get("tile_low", np.zeros(0))).size
+        saved_w = np.asarray(arrays["weights"])
+        saved_d = np.asarray(arrays["tile_low"]).size
         if saved_w.ndim != 2 or saved_w.shape[0] != spec.n_actions or saved_d != spec.obs_dim:
             raise param_error(
                 "env", f"{cls.__name__}.load",

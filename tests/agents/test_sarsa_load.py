@@ -66,9 +66,9 @@ def test_agent_with_given_weights_and_no_episodes_round_trips(tmp_path):
     assert again.episode_lengths_ == [] and again.n_episodes_ == 0 and again.n_timesteps_ == 0
 
 
-def _tamper(src, dst, meta=None, arrays=None):
+def _tamper(src, dst, meta=None, arrays=None, drop=()):
     with np.load(src, allow_pickle=False) as d:
-        content = {k: d[k] for k in d.files}
+        content = {k: d[k] for k in d.files if k not in drop}
     m = json.loads(str(content.pop("__meta__")))
     m.update(meta or {})
     for k, f in (arrays or {}).items():
@@ -138,3 +138,19 @@ def test_env_without_discrete_actions_is_refused_naming_sarsa(saved):
     with pytest.raises(TypeError) as ei:
         SarsaLambda.load(saved[1], gym.make("Pendulum-v1"))
     assert str(ei.value).startswith("SarsaLambda needs a Discrete action space")
+
+
+@pytest.mark.parametrize(("array", "reason"), [
+    ("weights", "arrays ['weights'] are missing"), ("tile_low", "arrays ['tile_low'] are missing"),
+    ("tile_high", "array 'tile_high' is missing"), ("tile_offsets", "array 'tile_offsets' is missing"),
+    ("episode_lengths", "array 'episode_lengths' is missing"),
+])
+def test_file_missing_an_array_is_refused_with_its_path(saved, tmp_path, array, reason):
+    """Until the fix, a file without 'weights' or 'tile_low' was blamed on the env
+    ("must be like the saved one (obs_dim=2, n_actions=0)"), without the path, and
+    `gym-transfer evaluate` then looked for a task with 0 actions."""
+    _, path = saved
+    bad = _tamper(path, tmp_path / "missing.npz", drop=(array,))
+    with pytest.raises(FileFormatError) as ei:
+        SarsaLambda.load(bad, gym.make(MC))
+    assert str(ei.value) == f"{str(bad)!r} is not a valid gym_transfer.SarsaLambda file: {reason}"
