@@ -148,7 +148,7 @@ def test_env_without_discrete_actions_is_refused_naming_sarsa(saved):
 def test_file_missing_an_array_is_refused_with_its_path(saved, tmp_path, array, reason):
     """Until the fix, a file without 'weights' or 'tile_low' was blamed on the env
     ("must be like the saved one (obs_dim=2, n_actions=0)"), without the path, and
-    `gym-transfer evaluate` then looked for a task with 0 actions."""
+    `gym-transfer evaluate` reads those numbers to suggest tasks."""
     _, path = saved
     bad = _tamper(path, tmp_path / "missing.npz", drop=(array,))
     with pytest.raises(FileFormatError) as ei:
