@@ -94,3 +94,25 @@ def test_ties_go_to_the_lowest_index_in_a_large_pool():
     ref = cdist(Q, C, "sqeuclidean").argmin(axis=1)  # argmin: the first of the ties
     np.testing.assert_array_equal(nearest_indices(Q, C), ref)
     np.testing.assert_array_equal(pair_by_similarity(C, Q)[:, 0], ref)
+
+
+def test_top_k_is_the_k_nearest_free_candidates_in_order_of_distance():
+    # _top_k against a brute-force sort, free candidates only, for k = 1, 2, n_free - 1, n_free
+    # and beyond it (clipped to n_free). Continuous points: no two distances tie. (With an exact
+    # tie at the k-th place, argpartition may keep either candidate: noticed, session 6.)
+    from gym_transfer.mapping.similarity import _sq_dists, _top_k
+
+    rng = np.random.default_rng(7)
+    for m, free in ((8, np.ones(8, bool)), (8, np.array([1, 0, 1, 1, 0, 1, 1, 0], bool)),
+                    (300, rng.random(300) < 0.7)):  # 300: where argpartition's kth matters for k = 1
+        Q, C = rng.normal(size=(9, 2)), rng.normal(size=(m, 2))
+        c_sq = (C * C).sum(1)
+        D = _sq_dists(Q, C, c_sq)
+        n_free = int(free.sum())
+        for k in (1, 2, n_free - 1, n_free, n_free + 3):
+            idx, dist = _top_k(Q, C, c_sq, free, k)
+            m = min(k, n_free)
+            want = np.array([sorted(np.flatnonzero(free), key=lambda j, i=i: D[i, j])[:m] for i in range(len(Q))])
+            assert idx.shape == dist.shape == (len(Q), m), (k, free)
+            np.testing.assert_array_equal(idx, want)
+            np.testing.assert_array_equal(dist, np.take_along_axis(D, want, axis=1))
