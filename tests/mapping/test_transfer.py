@@ -429,6 +429,20 @@ def test_simulate_seeds_a_stochastic_env_from_the_generator():
     assert len(firsts) == 40
 
 
+def test_simulate_seeds_the_env_once_with_the_generators_draw_below_2_31_minus_1():
+    # the per-sample path seeds the env's reset with int(rng.integers(2**31 - 1)), the same draw
+    # as LSPI.learn and collect_transitions: a seeded transfer stays reproducible across versions
+    class Recording(_PlainEnv):
+        def reset(self, *, seed=None, options=None):
+            self.seeds = [*getattr(self, "seeds", []), seed]
+            return super().reset(seed=seed, options=options)
+
+    for k in (0, 1, 2, 3):
+        env = Recording()
+        simulate(np.zeros((2, 2)), np.array([0, 1]), env, np.random.default_rng(k), "X")
+        assert env.seeds == [int(np.random.default_rng(k).integers(2**31 - 1)), None, None]
+
+
 def test_simulate_refuses_an_env_that_does_not_take_the_state_exactly():
     msg = ("The 'env' parameter of X must be an env whose reset(options={'state': s}) sets the state exactly, "
            "for mode='simulate' (else use mode='nearest'). Got '_PlainEnv' instead.")
