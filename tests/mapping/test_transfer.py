@@ -508,3 +508,28 @@ def test_balanced_actions_split_a_tied_block_in_sample_order():
 def test_uncertainty_without_a_scale_is_the_row_mean():
     std = np.array([[1.0, 3.0], [0.5, 0.5]])
     np.testing.assert_array_equal(uncertainty(std), [2.0, 0.5])
+
+
+def test_transfer_predictions_checks_the_mode_rules_and_names_its_owner():
+    # transfer_predictions is the one path every mapping's transfer takes: its own checks must
+    # apply the mode's rules and name the caller (transfer survivors 4, 5, 12, 38, 47, 70)
+    Y = np.array([[0.0, 0.0, 1.0, 0.1, 0.0], [1.0, 1.0, -1.0, 1.1, 1.0]])
+    sd = np.array([[0.1] * 5, [0.2] * 5])
+    kw = dict(target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match=r"^The 'actions' parameter of Own must be 'decoded' when mode='nearest'"):
+        transfer_predictions(Y, sd, mode="nearest", options=TransferOptions(actions="all"), owner="Own", **kw)
+    with pytest.raises(ValueError, match=r"^The 'mode' parameter of Own must be one of 'nearest', 'simulate'"):
+        transfer_predictions(Y, sd, mode="teleport", options=TransferOptions(), owner="Own", **kw)
+    for opts in (TransferOptions(std_quantile=0.5), TransferOptions(max_std=1.0)):  # either filter alone needs std
+        with pytest.raises(ValueError, match=r"^The 'std' parameter of Own must be the predictive std"):
+            transfer_predictions(Y, None, mode="simulate", options=opts, env=_PlainEnv(), owner="Own", **kw)
+    with pytest.raises(ValueError, match=r"^Own: no sample has a χ uncertainty <= max_std=0.01 \(smallest 0.1\)"):
+        transfer_predictions(Y, sd, mode="simulate", options=TransferOptions(max_std=0.01), env=_PlainEnv(),
+                             owner="Own", **kw)
+    # without a standardisation the filter works in target units: the row of std 0.1 is kept
+    out = transfer_predictions(Y, sd, mode="simulate", options=TransferOptions(max_std=0.15), env=_PlainEnv(),
+                               owner="Own", **kw)
+    np.testing.assert_array_equal(out.obs, [[0.0, 0.0]])
+    with pytest.raises(ParameterTypeError, match=r"^The 'env' parameter of Own must be an env whose reset"):
+        transfer_predictions(Y, None, mode="simulate", options=TransferOptions(), env=_PlainEnv(shift=1e-5),
+                             owner="Own", **kw)
