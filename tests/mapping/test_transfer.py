@@ -533,3 +533,17 @@ def test_transfer_predictions_checks_the_mode_rules_and_names_its_owner():
     with pytest.raises(ParameterTypeError, match=r"^The 'env' parameter of Own must be an env whose reset"):
         transfer_predictions(Y, None, mode="simulate", options=TransferOptions(), env=_PlainEnv(shift=1e-5),
                              owner="Own", **kw)
+
+
+def test_a_target_pool_of_one_sample_is_enough_for_nearest():
+    # at least 1 sample, as the message says (transfer survivors 108, 109: one sample refused)
+    pool = Transitions(obs=[[0.5, 0.5]], actions=[1], rewards=[2.0], next_obs=[[0.6, 0.6]], terminated=[False],
+                       truncated=[True], action_values=[-1.0, 1.0])
+    Y = np.array([[0.0, 0.0, 1.0, 0.1, 0.0], [1.0, 1.0, -1.0, 1.1, 1.0]])
+    out = transfer_predictions(Y, None, mode="nearest", options=TransferOptions(), target_pool=pool,
+                               target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0))
+    assert len(out) == 2 and np.array_equal(out.obs, [[0.5, 0.5], [0.5, 0.5]]) and out.rewards.tolist() == [2.0, 2.0]
+    with pytest.raises(ValueError, match=r"^The 'target_pool' parameter of transfer_predictions must be a "
+                                         r"Transitions with at least 1 samples. Got '0 samples' instead.$"):
+        transfer_predictions(Y, None, mode="nearest", options=TransferOptions(), target_pool=pool[:0],
+                             target_action_values=np.array([-1.0, 1.0]), rng=np.random.default_rng(0))
