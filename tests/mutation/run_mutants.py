@@ -23,6 +23,11 @@ selection). Only a test whose file reaches the function in the clean run can see
 the mutant changes nothing outside that function; the file, not the single test, is kept so that
 module fixtures charged to another test still run.
 
+With ``--collect-once`` (and ``--by-file``), the parent imports the selection's test modules once, in a
+``--collect-only`` run, before forking, so that each child collects without importing them again (on
+``mapping/projection``: the same 64 verdicts, about 2x less CPU). It is refused when the stats run saw a
+function of the module run at collection time, whose mutant a once-only import would hide.
+
 Usage: ``python tests/mutation/run_mutants.py mapping/projection [--names FILE] [--cpu-limit S] [--by-file]``.
 """
 
@@ -163,6 +168,41 @@ class _OnlyFiles:
             items[:] = keep
 
 
+def check_collect_once(reached: dict[str, list[str]] | None) -> None:
+    """Refuse ``--collect-once`` without the stats run, or when a function of the module runs while the
+    tests are collected (charged to ``"*"``): importing the tests once, with no mutant active, would
+    then hide the mutant from that import."""
+    if reached is None:
+        raise SystemExit("--collect-once needs --by-file (its stats run tells what runs at collection)")
+    at_collection = sorted(f for f, files in reached.items() if "*" in files)
+    if at_collection:
+        raise SystemExit("--collect-once: these functions of the module run while the tests are collected, so "
+                         f"each mutant's run must import the tests itself: {at_collection}")
+
+
+def collect_once(args: list[str]) -> None:
+    """Import the selection's test modules in this process (a ``--collect-only`` run), so that each
+    forked child finds them imported and collects in a fraction of the time.
+
+    Only for a module whose functions the stats run saw none of at collection time (``"*"``): then no
+    test module's import runs the mutated code, and importing it once with no mutant active is the
+    same as importing it in each child with the mutant active.
+    """
+    import pytest
+
+    saved = os.dup(1), os.dup(2)
+    fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    try:
+        rc = int(pytest.main([*args, "--collect-only"]))
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+    if rc != 0:
+        raise SystemExit(f"collecting the selection failed (pytest exit {rc}): fix that first")
+
+
 def function_of(mutant: str) -> str:
     """The function key of a mutant's name, as mutmut's trampolines record it
     (``pkg.mod.x_f__mutmut_3`` -> ``pkg.mod.x_f``)."""
@@ -179,6 +219,9 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
                         help="run each mutant on the selection's test files that reach its function (found by one "
                              "run in mutmut's stats mode), not on the whole selection; a mutant no selected test "
                              "reaches is 'no tests'")
+    parser.add_argument("--collect-once", action="store_true",
+                        help="with --by-file: import the test modules once, before forking, instead of in each "
+                             "mutant's run (refused when a function of the module runs at collection time)")
     opts = parser.parse_args(argv)
     dst = ROOT / "build" / "mutation_fork" / opts.module.replace("/", "__")
     out = dst / "results.json"
@@ -214,6 +257,13 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     if opts.by_file:
         reached = files_reached(args, dst / "files_reached.json")
         state["by_file"] = True
+    if opts.collect_once:
+        check_collect_once(reached)
+        collect_once(args)
+        state["collect_once"] = True
+        if _run_one("", args, opts.cpu_limit * 4) != "survived":
+            raise SystemExit("the selection does not pass with its test modules imported once: run without "
+                             "--collect-once")
     for i, name in enumerate(todo, 1):
         t0 = time.time()
         if reached is None:

@@ -110,3 +110,34 @@ def test_a_mutant_runs_only_the_files_that_reach_its_function(two_files):
     assert run_mutants._run_one("bad", args, 60, [run_mutants._OnlyFiles(["test_b.py"])]) == "killed"
     assert run_mutants._run_one("bad", args, 60, [run_mutants._OnlyFiles(["*"])]) == "killed"
     assert run_mutants._run_one("good", args, 60, [run_mutants._OnlyFiles(["test_b.py"])]) == "survived"
+
+
+def test_collect_once_imports_the_tests_once_and_verdicts_still_come_from_the_child(tmp_path):
+    log = tmp_path / "imports.log"
+    path = tmp_path / "test_counted_import_probe.py"
+    path.write_text(
+        "import os\n"
+        f"with open({str(log)!r}, 'a') as f:\n"
+        "    f.write('import\\n')\n"
+        "def test_probe():\n"
+        "    assert os.environ['MUTANT_UNDER_TEST'] != 'bad'\n"
+    )
+    args = ["-q", "-p", "no:cacheprovider", "--rootdir", str(tmp_path), str(path)]
+    assert run_mutants._run_one("good", args, 60) == "survived"
+    assert log.read_text().count("import") == 1  # without collect_once, each run imports the file
+    try:
+        run_mutants.collect_once(args)
+        assert log.read_text().count("import") == 2
+        assert run_mutants._run_one("bad", args, 60) == "killed"
+        assert run_mutants._run_one("good", args, 60) == "survived"
+        assert log.read_text().count("import") == 2  # the children found it imported
+    finally:
+        sys.modules.pop("test_counted_import_probe", None)
+
+
+def test_collect_once_is_refused_without_the_stats_run_or_when_collection_runs_the_module():
+    run_mutants.check_collect_once({"f": ["test_a.py"], "g": ["test_b.py"]})  # nothing at collection: fine
+    with pytest.raises(SystemExit, match=r"needs --by-file"):
+        run_mutants.check_collect_once(None)
+    with pytest.raises(SystemExit, match=r"run while the tests are collected.*\['h'\]"):
+        run_mutants.check_collect_once({"f": ["test_a.py"], "h": ["*"]})
