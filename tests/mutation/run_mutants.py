@@ -26,7 +26,9 @@ module fixtures charged to another test still run.
 With ``--collect-once`` (and ``--by-file``), the parent imports the selection's test modules once, in a
 ``--collect-only`` run, before forking, so that each child collects without importing them again (on
 ``mapping/projection``: the same 64 verdicts, about 2x less CPU). It is refused when the stats run saw a
-function of the module run at collection time, whose mutant a once-only import would hide.
+function of the module run at collection time, whose mutant a once-only import would hide. With
+``--fast-first`` (and ``--by-file``), each mutant's test files run in ascending order of their duration in
+the stats run, so that under ``-x`` a kill costs the cheap files first; no verdict depends on the order.
 
 Usage: ``python tests/mutation/run_mutants.py mapping/projection [--names FILE] [--cpu-limit S] [--by-file]``.
 """
@@ -43,6 +45,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -111,6 +115,7 @@ class _FilesReached:
 
     def __init__(self) -> None:
         self.files: dict[str, set[str]] = {}
+        self.durations: dict[str, float] = {}
         self.started = False
 
     def _charge(self, file: str) -> None:
@@ -128,11 +133,15 @@ class _FilesReached:
     def pytest_runtest_teardown(self, item: Any, nextitem: object) -> None:
         self._charge(str(item.nodeid).split("::", 1)[0])
 
+    def pytest_runtest_logreport(self, report: Any) -> None:
+        self.durations[report.nodeid] = self.durations.get(report.nodeid, 0.0) + float(report.duration)
+
 
 def files_reached(args: list[str], out: Path) -> dict[str, list[str]]:
     """Run the selection once in a forked child in mutmut's ``"stats"`` mode; return, per mutated
     function (``module.function`` as mutmut's trampolines name it), the test files that reach it
-    (``"*"``: every file). Also written to ``out``."""
+    (``"*"``: every file). Also written to ``out``; each test's duration in that run (setup, call and
+    teardown, in seconds) goes to ``test_durations.json`` beside it, for ``--fast-first``."""
     pid = os.fork()
     if pid == 0:
         os.environ["MUTANT_UNDER_TEST"] = "stats"
@@ -144,6 +153,7 @@ def files_reached(args: list[str], out: Path) -> dict[str, list[str]]:
         plugin = _FilesReached()
         rc = int(pytest.main(args, plugins=[plugin]))
         out.write_text(json.dumps({f: sorted(files) for f, files in plugin.files.items()}, indent=1))
+        (out.parent / "test_durations.json").write_text(json.dumps(plugin.durations, indent=1))
         os._exit(rc)
     _, status = os.waitpid(pid, 0)
     if os.waitstatus_to_exitcode(status) != 0:
@@ -153,19 +163,35 @@ def files_reached(args: list[str], out: Path) -> dict[str, list[str]]:
 
 class _OnlyFiles:
     """A pytest plugin that deselects every collected test outside ``files`` (``"*"``: keep all),
-    so a mutant runs the selection's own tests, in the same order, of the files that reach it."""
+    so a mutant runs the selection's own tests of the files that reach it.
 
-    def __init__(self, files: list[str]) -> None:
+    With ``durations`` (test id -> seconds, from the stats run) the kept files run fastest first (by
+    the sum of their tests' durations), each file's tests in the order pytest collected them: under
+    ``-x`` a kill then costs the cheap files before the first failing test, not whatever the random
+    order put first. Whole files, not single tests, are ordered, since interleaving the tests of
+    several files sets their module fixtures up again (on ``mapping/projection`` that doubled the
+    time). The order changes no verdict: a mutant is killed when any kept test fails. Files the stats
+    run did not time go last.
+    """
+
+    def __init__(self, files: list[str], durations: dict[str, float] | None = None) -> None:
         self.files = set(files)
+        self.durations = durations
 
+    @pytest.hookimpl(trylast=True)
     def pytest_collection_modifyitems(self, config: Any, items: list[Any]) -> None:
-        if "*" in self.files:
-            return
-        keep = [item for item in items if item.nodeid.split("::", 1)[0] in self.files]
-        drop = [item for item in items if item.nodeid.split("::", 1)[0] not in self.files]
-        if drop:
-            config.hook.pytest_deselected(items=drop)
-            items[:] = keep
+        if "*" not in self.files:
+            keep = [item for item in items if item.nodeid.split("::", 1)[0] in self.files]
+            drop = [item for item in items if item.nodeid.split("::", 1)[0] not in self.files]
+            if drop:
+                config.hook.pytest_deselected(items=drop)
+                items[:] = keep
+        if self.durations is not None:
+            per_file: dict[str, float] = {}
+            for nodeid, seconds in self.durations.items():
+                file = nodeid.split("::", 1)[0]
+                per_file[file] = per_file.get(file, 0.0) + seconds
+            items.sort(key=lambda item: per_file.get(item.nodeid.split("::", 1)[0], float("inf")))
 
 
 def check_collect_once(reached: dict[str, list[str]] | None) -> None:
@@ -219,6 +245,8 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
                         help="run each mutant on the selection's test files that reach its function (found by one "
                              "run in mutmut's stats mode), not on the whole selection; a mutant no selected test "
                              "reaches is 'no tests'")
+    parser.add_argument("--fast-first", action="store_true",
+                        help="with --by-file: run each mutant's test files fastest first (their durations in the stats run)")
     parser.add_argument("--collect-once", action="store_true",
                         help="with --by-file: import the test modules once, before forking, instead of in each "
                              "mutant's run (refused when a function of the module runs at collection time)")
@@ -254,9 +282,13 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     if clean != "survived":
         raise SystemExit(f"the selection does not pass with no mutant active ({clean}): fix that first")
     reached: dict[str, list[str]] | None = None
+    durations: dict[str, float] | None = None
     if opts.by_file:
         reached = files_reached(args, dst / "files_reached.json")
         state["by_file"] = True
+        if opts.fast_first:
+            durations = json.loads((dst / "test_durations.json").read_text())
+            state["fast_first"] = True
     if opts.collect_once:
         check_collect_once(reached)
         collect_once(args)
@@ -271,7 +303,8 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         elif function_of(name) not in reached:
             state["status"][name] = "no tests"
         else:
-            state["status"][name] = _run_one(name, args, opts.cpu_limit, [_OnlyFiles(reached[function_of(name)])])
+            plugin = _OnlyFiles(reached[function_of(name)], durations)
+            state["status"][name] = _run_one(name, args, opts.cpu_limit, [plugin])
         tmp = out.with_suffix(".tmp")
         tmp.write_text(json.dumps(state, indent=1))
         tmp.replace(out)

@@ -6,6 +6,7 @@ and timeout must come from the child's own outcome, not from the parent's state.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -141,3 +142,55 @@ def test_collect_once_is_refused_without_the_stats_run_or_when_collection_runs_t
         run_mutants.check_collect_once(None)
     with pytest.raises(SystemExit, match=r"run while the tests are collected.*\['h'\]"):
         run_mutants.check_collect_once({"f": ["test_a.py"], "h": ["*"]})
+
+
+@pytest.fixture
+def fake_mutmut_state(monkeypatch):
+    """A stand-in for mutmut's state, as in ``two_files``, with nothing recorded."""
+    import types
+
+    class _State:
+        _stats: set[str] = set()
+
+    fake = types.ModuleType("mutmut.state")
+    fake.state = lambda: _State  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "mutmut", types.ModuleType("mutmut"))
+    monkeypatch.setitem(sys.modules, "mutmut.state", fake)
+
+
+def test_fast_first_runs_the_kept_files_by_their_stats_run_durations(tmp_path, fake_mutmut_state):
+    order = tmp_path / "order.log"
+    for name, keys in (("slow", "ab"), ("quick", "cd"), ("untimed", "e")):
+        (tmp_path / f"test_{name}_probe.py").write_text(
+            "import os\n"
+            "import pytest\n"
+            f"@pytest.mark.parametrize('k', {list(keys)!r})\n"
+            "def test_k(k):\n"
+            f"    open({str(order)!r}, 'a').write(k)\n"
+            "    assert not (k == 'a' and os.environ['MUTANT_UNDER_TEST'] == 'bad')\n"
+        )
+    files = [f"test_{name}_probe.py" for name in ("slow", "quick", "untimed")]
+    args = ["-x", "-q", "-p", "no:cacheprovider", "-p", "no:randomly", "--rootdir", str(tmp_path),
+            *(str(tmp_path / f) for f in files)]
+    reached = run_mutants.files_reached(args, tmp_path / "reached.json")
+    durations = json.loads((tmp_path / "test_durations.json").read_text())
+    ids = [f"{f}::test_k[{k}]" for f, keys in zip(files, ("ab", "cd", "e"), strict=True) for k in keys]
+    assert sorted(durations) == sorted(ids) and all(v >= 0 for v in durations.values())
+    assert reached == {}  # no trampolines here: the stats run still times every test
+    # file totals: slow 1 + 2 = 3, quick 4 + 0.5 = 4.5 -> slow first; untimed last. Within quick, d is
+    # faster than c but the file's own order (c, d) is kept
+    fake = {ids[0]: 1.0, ids[1]: 2.0, ids[2]: 4.0, ids[3]: 0.5}
+    fake_swapped = {ids[0]: 3.0, ids[1]: 2.0, ids[2]: 4.0, ids[3]: 0.5}  # slow 5 > quick 4.5
+    order.write_text("")
+    assert run_mutants._run_one("good", args, 60, [run_mutants._OnlyFiles(files, fake)]) == "survived"
+    assert order.read_text() == "abcde"
+    order.write_text("")
+    assert run_mutants._run_one("good", args, 60, [run_mutants._OnlyFiles(files, fake_swapped)]) == "survived"
+    assert order.read_text() == "cdabe"
+    order.write_text("")
+    assert run_mutants._run_one("bad", args, 60, [run_mutants._OnlyFiles(files, fake_swapped)]) == "killed"
+    assert order.read_text() == "cda"  # -x stops at the first failure, after the faster file only
+    order.write_text("")
+    args_reversed = [*args[:-3], *(str(tmp_path / f) for f in reversed(files))]
+    assert run_mutants._run_one("good", args_reversed, 60, [run_mutants._OnlyFiles(files, fake)]) == "survived"
+    assert order.read_text() == "abcde"  # the durations, not the order given, decide
