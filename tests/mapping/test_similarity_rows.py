@@ -4,6 +4,8 @@ mapping/similarity, session 5)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.spatial.distance import cdist
 from test_variants import _greedy_reference
@@ -116,3 +118,68 @@ def test_top_k_is_the_k_nearest_free_candidates_in_order_of_distance():
             assert idx.shape == dist.shape == (len(Q), m), (k, free)
             np.testing.assert_array_equal(idx, want)
             np.testing.assert_array_equal(dist, np.take_along_axis(D, want, axis=1))
+
+
+def test_cosine_leaves_every_all_zero_row_exactly_zero_without_a_warning():
+    """An empty code has no direction: its row stays exactly 0 (``out=zeros``). Arrays past
+    NumPy's small-block cache (1 KiB) come from malloc, whose reused blocks are not zero:
+    without ``out`` the masked entries would be whatever memory was there (and NumPy warns)."""
+    rng = np.random.default_rng(5)
+    for n, d in ((1, 2), (5, 3), (200, 3), (3000, 8)):
+        X = rng.normal(size=(n, d)) * 3.0
+        zero = np.zeros(n, bool)
+        zero[[0, n // 2, n - 1]] = True
+        X[zero] = 0.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            out = metric_transform("cosine", X)(X)
+        assert out.shape == X.shape
+        np.testing.assert_array_equal(out[zero], 0.0)
+        if (~zero).any():
+            ref = X[~zero] / np.sqrt(np.einsum("ij,ij->i", X[~zero], X[~zero]))[:, None]
+            np.testing.assert_allclose(out[~zero], ref, rtol=1e-14)
+
+
+def test_cosine_nearest_treats_an_all_zero_row_as_the_zero_vector():
+    """The module docstring: rows are scaled to unit length, a zero row stays the zero vector
+    (Euclidean distance 0 to another zero row, 1 to every unit row), then Euclidean. This is
+    not scikit-learn's ``"cosine"``, which puts a zero row at cosine distance 1 from every row."""
+    deg = np.deg2rad
+    C = np.array([[2.0, 0.0], [0.0, 0.0], [0.0, 3.0]])  # 0°, empty, 90°
+    Q = np.array([[0.0, 0.0]] + [[5 * np.cos(deg(a)), 5 * np.sin(deg(a))] for a in (40, 135, 260, 285)])
+    # the zero query: the zero candidate (0 < 1); 40°, 135°: the candidate 40° / 45° away
+    # (‖u − v‖² = 2 − 2 cos < 1); 260°, 285°: every unit candidate is more than 60° away
+    # (2 − 2 cos > 1), so the zero candidate is the nearest.
+    want = [1, 0, 2, 1, 1]
+    assert nearest_indices(Q, C, "cosine").tolist() == want
+    assert pair_by_similarity(C, Q, "cosine")[:, 0].tolist() == want
+    assert nearest_indices(Q[::-1], C, "cosine").tolist() == want[::-1]
+    from sklearn.neighbors import NearestNeighbors
+    sk = NearestNeighbors(n_neighbors=1, metric="cosine", algorithm="brute").fit(C)
+    assert sk.kneighbors(Q, return_distance=False)[:, 0].tolist() == [0, 0, 2, 1, 0]  # it differs at 0° and 285°
+
+
+def test_k_nearest_draws_from_exactly_the_k_nearest_one_integer_per_query():
+    """k = 64 of 300 candidates, 1,024 copies of each of five queries (three chunks): each
+    query's picks are exactly its 64 nearest (a correct draw misses one of them with
+    probability 64 · (63/64)^1024 ≈ 7e-6), and the Generator advances by one
+    ``integers(0, k)`` draw per chunk of queries, the stream a caller's later draws continue
+    from. (This NumPy's SIMD argpartition sorts its last partition fully, so a wrong ``kth``
+    shows only for some rows; queries 2 and 14 of this seed are such rows, found at k = 64.)"""
+    r = np.random.default_rng(3)
+    C, q = r.normal(size=(300, 2)), r.normal(size=(64, 2))[[0, 1, 2, 3, 14]]
+    copies = 1024
+    Q = np.repeat(q, copies, axis=0)
+    k = 64
+    near = np.argsort(cdist(q, C, "sqeuclidean"), axis=1)[:, :k]  # continuous points: no ties
+    rng = np.random.default_rng(11)
+    picks = assign_nearest(Q, C, k_nearest=k, rng=rng)
+    for i in range(len(q)):
+        assert set(picks[i * copies:(i + 1) * copies].tolist()) == set(near[i].tolist()), i
+    ref = np.random.default_rng(11)
+    for s in range(0, len(Q), _CHUNK):
+        ref.integers(0, k, size=min(_CHUNK, len(Q) - s))
+    assert rng.bit_generator.state == ref.bit_generator.state
+    # the plain nearest (k = 1, no draw) past two chunks
+    Q2 = r.normal(size=(2 * _CHUNK + 10, 2))
+    np.testing.assert_array_equal(assign_nearest(Q2, C), cdist(Q2, C, "sqeuclidean").argmin(axis=1))
