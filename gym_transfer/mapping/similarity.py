@@ -10,7 +10,8 @@ point of the regressor. The metric is a parameter — the paper's first item of 
 - ``"cosine"``: nearest by angle. Rows are scaled to unit norm and compared by Euclidean
   distance, which orders pairs exactly as ``1 − cos`` does (‖u − v‖² = 2 − 2 cos). An
   all-zero activation (a sparse code can be empty) has no direction: it stays the zero
-  vector, at distance 1 from every unit row, i.e. it is treated as orthogonal to all;
+  vector, at distance 1 from every unit row: as near as a unit row at 60° (cos = ½), so
+  it is nearer than any unit row more than 60° away (an orthogonal one is √2 away);
 - ``"mahalanobis"``: ``(u − v)ᵀ Σ⁻¹ (u − v)`` with Σ the covariance of the *pooled*
   source and target activations plus a ridge ``ridge · mean(diag Σ) · I`` (sparse codes
   have atoms that are almost never used, whose variance would otherwise be ~0). Computed
