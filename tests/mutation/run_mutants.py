@@ -78,8 +78,14 @@ def build(module: str, dst: Path) -> list[str]:
     finally:
         os.chdir(cwd)
     (dst / rel).write_text(mutated.code)
+    return [f"{dotted_module(rel)}.{name}" for name in mutated.mutant_names]
+
+
+def dotted_module(rel: str) -> str:
+    """The module name that mutmut's trampolines give a file's mutants (their ``__module__``):
+    ``gym_transfer/envs/__init__.py`` is the package ``gym_transfer.envs``."""
     dotted = rel[:-3].replace("/", ".")
-    return [f"{dotted}.{name}" for name in mutated.mutant_names]
+    return dotted.removesuffix(".__init__")
 
 
 def _run_one(name: str, args: list[str], cpu_limit: int, plugins: list[object] | None = None) -> str:

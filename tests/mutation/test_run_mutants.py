@@ -55,6 +55,14 @@ def test_envs_modules_are_mutated_where_the_package_installs_them():
     assert run_mutants.module_path("mapping/projection") == "gym_transfer/mapping/projection.py"
 
 
+def test_a_package_init_is_named_as_its_package_as_trampolines_name_it():
+    # (found by H15m, session 7: with ".__init__" in the names no mutant of envs/__init__ was ever
+    # active, and --by-file called all 11 "no tests")
+    assert run_mutants.dotted_module("gym_transfer/envs/__init__.py") == "gym_transfer.envs"
+    assert run_mutants.dotted_module("gym_transfer/envs/mountain_car.py") == "gym_transfer.envs.mountain_car"
+    assert run_mutants.dotted_module("gym_transfer/__init__.py") == "gym_transfer"
+
+
 def test_a_mutants_function_is_the_name_trampolines_record():
     assert run_mutants.function_of("gym_transfer.agents.basis.xǁPolynomialBasisǁ__init____mutmut_13") == \
         "gym_transfer.agents.basis.xǁPolynomialBasisǁ__init__"
