@@ -14,7 +14,13 @@ import re
 import numpy as np
 import pytest
 
-from gym_transfer.envs._common import ARRAY_OPS, SCALAR_OPS, check_action, check_batch, check_reset_state
+from gym_transfer.envs._common import (
+    ARRAY_OPS,
+    SCALAR_OPS,
+    check_action,
+    check_batch,
+    check_reset_state,
+)
 from gym_transfer.exceptions import ParameterTypeError, ParameterValueError
 
 OWNER = "Owner.dynamics"
