@@ -188,3 +188,12 @@ def test_both_batch_entry_points_name_themselves(owner: str) -> None:
     assert nxt.shape == (5, 4) and rew.shape == (5,) and term.shape == (5,)
     nxt, rew, term = fn(np.zeros((0, 4)), np.zeros(0, dtype=np.int64))
     assert nxt.shape == (0, 4) and rew.shape == (0,) and term.shape == (0,)
+
+
+def test_state_is_none_until_reset_then_a_copy_of_each_observation() -> None:
+    env = MountainCar3DEnv()
+    assert env.state is None  # typed `ndarray | None`: None means not reset yet
+    obs, _ = env.reset(options={"state": [-0.5, 0.1, 0.0, 0.01]})
+    assert env.state is not None and env.state.tolist() == obs.tolist() and env.state is not obs
+    obs, *_ = env.step(4)
+    assert env.state.tolist() == obs.tolist() and env.state is not obs
