@@ -81,6 +81,12 @@ def build(module: str, dst: Path) -> list[str]:
     return [f"{dotted_module(rel)}.{name}" for name in mutated.mutant_names]
 
 
+def build_dir(module: str, tag: str = "") -> Path:
+    """``build/mutation_fork/<module with / as __>[__<tag>]``: a tag gives the same module a second copy."""
+    name = module.replace("/", "__") + (f"__{tag}" if tag else "")
+    return ROOT / "build" / "mutation_fork" / name
+
+
 def dotted_module(rel: str) -> str:
     """The module name that mutmut's trampolines give a file's mutants (their ``__module__``):
     ``gym_transfer/envs/__init__.py`` is the package ``gym_transfer.envs``."""
@@ -256,8 +262,12 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     parser.add_argument("--collect-once", action="store_true",
                         help="with --by-file: import the test modules once, before forking, instead of in each "
                              "mutant's run (refused when a function of the module runs at collection time)")
+    parser.add_argument("--tag", default="",
+                        help="a second copy of the module under build/mutation_fork/<module>__<tag>/, with its own "
+                             "results.json (e.g. a second core running the same module with --reverse)")
+    parser.add_argument("--reverse", action="store_true", help="run the mutants from the last to the first")
     opts = parser.parse_args(argv)
-    dst = ROOT / "build" / "mutation_fork" / opts.module.replace("/", "__")
+    dst = build_dir(opts.module, opts.tag)
     out = dst / "results.json"
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
                             capture_output=True, text=True, check=False).stdout.strip()
@@ -271,6 +281,8 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     if opts.names is not None:
         wanted = {line.split()[0] for line in opts.names.read_text().splitlines() if line.strip()}
         todo = [n for n in todo if n in wanted]
+    if opts.reverse:
+        todo.reverse()
     args = ["-x", "-q", "-p", "no:cacheprovider", "-m", "not slow", *MODULES[opts.module]]
     os.chdir(dst)
     sys.path.insert(0, str(dst))

@@ -63,6 +63,12 @@ def test_a_package_init_is_named_as_its_package_as_trampolines_name_it():
     assert run_mutants.dotted_module("gym_transfer/__init__.py") == "gym_transfer"
 
 
+def test_a_tag_gives_the_module_a_second_copy():
+    base = run_mutants.ROOT / "build" / "mutation_fork"
+    assert run_mutants.build_dir("mapping/inter_task") == base / "mapping__inter_task"
+    assert run_mutants.build_dir("mapping/inter_task", "rev") == base / "mapping__inter_task__rev"
+
+
 def test_a_mutants_function_is_the_name_trampolines_record():
     assert run_mutants.function_of("gym_transfer.agents.basis.xǁPolynomialBasisǁ__init____mutmut_13") == \
         "gym_transfer.agents.basis.xǁPolynomialBasisǁ__init__"
