@@ -14,6 +14,7 @@ limit and wraps θ' to [-π, π] (here with ``math.remainder``).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -144,3 +145,19 @@ def test_empty_batches_and_the_env_left_untouched() -> None:
     obs, *_ = env.step(0)  # the step continues from the reset state, not from the batch
     expected, *_ = reference(np.array([0.1, 0.2, 0.05, -0.1]), 0, **DEFAULTS)
     np.testing.assert_allclose(obs, expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("owner", "fn"), [("pole_swing_up_dynamics", pole_swing_up_dynamics),
+                                           ("PoleSwingUpEnv.dynamics", PoleSwingUpEnv().dynamics)])
+def test_batch_refusals_name_their_function_exactly(owner: str, fn) -> None:  # noqa: ANN001
+    def msg(param: str, expected: str, got: str) -> str:
+        return "^" + re.escape(f"The '{param}' parameter of {owner} must be {expected}. Got {got!r} instead.") + "$"
+
+    with pytest.raises(ValueError, match=msg("actions", "action indices in [0, 2)", "values in [0, 2]")):
+        fn(np.zeros((2, 4)), np.array([0, 2]))
+    with pytest.raises(ValueError, match=msg("actions", "action indices in [0, 2)", "values in [-1, 1]")):
+        fn(np.zeros((2, 4)), np.array([-1, 1]))
+    with pytest.raises(ValueError, match=msg("states", "of shape (n, 4)", "shape (2, 5)")):
+        fn(np.zeros((2, 5)), np.array([0, 1]))
+    with pytest.raises(ValueError, match=msg("states", "of shape (n, 4)", "shape (2, 3)")):
+        fn(np.zeros((2, 3)), np.array([0, 1]))

@@ -140,3 +140,11 @@ def test_render_without_a_mode_warns_with_the_registered_id() -> None:
         "You are calling render method without specifying any render mode, "
         'e.g. gym.make("PoleSwingUp-v0", render_mode="rgb_array").'
     ) in str(record[0].message)
+
+
+def test_before_the_first_reset_the_frame_is_the_cart_at_rest_upright() -> None:
+    # no state yet (Gymnasium's convention: state is None), and the frame shows x = 0, θ = 0
+    env = PoleSwingUpEnv(render_mode="rgb_array")
+    assert env.state is None
+    np.testing.assert_array_equal(env.render(), expected_frame([0.0, 0.0, 0.0, 0.0]))
+    env.close()
