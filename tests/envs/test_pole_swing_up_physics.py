@@ -147,9 +147,11 @@ def test_empty_batches_and_the_env_left_untouched() -> None:
     np.testing.assert_allclose(obs, expected, rtol=1e-12)
 
 
-@pytest.mark.parametrize(("owner", "fn"), [("pole_swing_up_dynamics", pole_swing_up_dynamics),
-                                           ("PoleSwingUpEnv.dynamics", PoleSwingUpEnv().dynamics)])
-def test_batch_refusals_name_their_function_exactly(owner: str, fn) -> None:  # noqa: ANN001
+@pytest.mark.parametrize("owner", ["pole_swing_up_dynamics", "PoleSwingUpEnv.dynamics"])
+def test_batch_refusals_name_their_function_exactly(owner: str) -> None:
+    # the env is built in the test, not at collection (run_mutants.py --collect-once needs that)
+    fn = pole_swing_up_dynamics if owner == "pole_swing_up_dynamics" else PoleSwingUpEnv().dynamics
+
     def msg(param: str, expected: str, got: str) -> str:
         return "^" + re.escape(f"The '{param}' parameter of {owner} must be {expected}. Got {got!r} instead.") + "$"
 
