@@ -152,6 +152,10 @@ def test_reset_state_boundaries_exactly() -> None:
                 f"The 'options['state']' parameter of {OWNER}.reset must be a non-terminal state "
                 f"(|theta| < theta_threshold). Got {[theta, 0.0]!r} instead.")):
             env.reset(options={"state": [theta, 0.0]})
+    with pytest.raises(ValueError, match=exact(
+            f"The 'options['state']' parameter of {OWNER}.reset must be inside the observation space "
+            f"[[{-math.pi}, -inf], [{math.pi}, inf]]. Got [3.5, 0.0] instead.")):
+        env.reset(options={"state": [3.5, 0.0]})
     over = math.nextafter(limit, 100.0)
     for theta_dot in (over, -over):
         with pytest.raises(ValueError, match=exact(

@@ -81,6 +81,13 @@ def test_upright_pole_is_exactly_the_bar_above_the_pivot() -> None:
     np.testing.assert_array_equal(white, ~(bar | disk | (rows == ROW)))
 
 
+def test_before_the_first_reset_the_pole_is_drawn_upright() -> None:
+    env = InvertedPendulumEnv(render_mode="rgb_array")
+    before = env.render()
+    env.close()
+    np.testing.assert_array_equal(before, frame([0.0, 0.0]))
+
+
 @pytest.mark.parametrize("theta", [0.7, -0.4, 1.3])
 def test_tilted_pole_lies_along_its_angle(theta: float) -> None:
     # theta_dot differs from theta, so drawing the velocity instead shows
