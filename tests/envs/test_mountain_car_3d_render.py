@@ -110,3 +110,15 @@ def test_render_without_a_mode_warns_with_the_registered_id() -> None:
         "You are calling render method without specifying any render mode, "
         'e.g. gym.make("gym_transfer/MountainCar3D-v0", render_mode="rgb_array").'
     ) in str(record[0].message)
+
+
+def test_before_the_first_reset_the_frame_shows_the_car_at_the_origin() -> None:
+    # As the 2-D env: `state` is None until the first reset, and a frame drawn before it shows
+    # the car at the internal state's initial x = y = 0 (the map's point (0, 0), not a corner).
+    env = MountainCar3DEnv(render_mode="rgb_array")
+    assert env.state is None
+    frame = env.render()
+    check_frame(frame, 0.0, 0.0, -1.2, 0.6, 0.5)
+    assert car_pixel(0.0, 0.0, -1.2, 0.6) == (133, 366)  # 399 - int(1.2 · 400/1.8), 100 + int(266.67)
+    assert (frame[133, 366] == 0).all()
+    env.close()
