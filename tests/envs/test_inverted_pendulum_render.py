@@ -9,6 +9,12 @@ the drawing code: a 600 x 400 white canvas whose pivot sits at its centre, (x, y
 pivot across the whole width. Pixel (x, y) of the scene is image pixel (row 399 - y, col x).
 
 From mutmut's survivors of ``InvertedPendulumEnv._draw`` and ``render`` (session 7).
+
+The tests above locate the shapes; the last one pins every pixel, the anti-aliased edges
+included, against the same scene painted here with pygame's gfxdraw primitives (the pole's
+outline and fill in the pole's colour, then the pivot's outline and fill in its colour, then
+the line) from the geometry above. A session-8 survivor shifted one channel of the pole's or
+the pivot's outline colour by one level: only the blended edge pixels show it.
 """
 
 from __future__ import annotations
@@ -138,3 +144,39 @@ def test_human_mode_draws_headless_and_close_releases_the_window() -> None:
     assert env.render() is None
     env.close()
     assert env.screen is None and env.clock is None
+
+
+def scene(theta: float, length: float = 0.5) -> np.ndarray:
+    """The documented picture, painted with gfxdraw in the scene's y-up coordinates and flipped."""
+    pygame = pytest.importorskip("pygame")
+    from pygame import gfxdraw
+
+    beyond = 400.0 / (4 * length + 0.5) * (2 * length) - BEHIND  # pixels of pole beyond the pivot
+    c, s = math.cos(theta), math.sin(theta)
+    # the bar's corners (across, along) relative to the pivot, turned clockwise by θ
+    corners = [(-HALF_WIDTH, -BEHIND), (-HALF_WIDTH, beyond), (HALF_WIDTH, beyond), (HALF_WIDTH, -BEHIND)]
+    bar = [(300.0 + (x * c + y * s), 200.0 + (-x * s + y * c)) for x, y in corners]
+    surf = pygame.Surface((600, 400))
+    surf.fill(WHITE)
+    gfxdraw.aapolygon(surf, bar, POLE)
+    gfxdraw.filled_polygon(surf, bar, POLE)
+    gfxdraw.aacircle(surf, 300, 200, 5, PIVOT)
+    gfxdraw.filled_circle(surf, 300, 200, 5, PIVOT)
+    gfxdraw.hline(surf, 0, 600, 200, BLACK)
+    flipped = pygame.transform.flip(surf, False, True)
+    return np.transpose(pygame.surfarray.array3d(flipped), axes=(1, 0, 2))
+
+
+# gfxdraw truncates each corner to whole pixels. Where a corner lands on a whole coordinate
+# (θ = ±π/4: a corner's offset is 0 up to 4e-16, and (300 - 3.54) + 3.54 is 299.99999999999994)
+# the order of the additions decides a column; such angles would pin that order, not the
+# picture, and are left out.
+@pytest.mark.parametrize(("theta", "length"), [(0.0, 0.5), (0.7, 0.5), (-0.4, 0.5), (1.3, 0.5), (-1.45, 0.5),
+                                               (0.9, 0.25), (-0.6, 0.8)])
+def test_every_pixel_is_the_scenes_anti_aliased_edges_included(theta: float, length: float) -> None:
+    f = frame([theta, 0.3], length=length)
+    want = scene(theta, length)
+    # the edges really are blended: pixels that are none of the four colours exist
+    pure = is_colour(want, WHITE) | is_colour(want, BLACK) | is_colour(want, POLE) | is_colour(want, PIVOT)
+    assert (~pure).sum() > 0
+    assert np.any(f != want, axis=2).sum() == 0
