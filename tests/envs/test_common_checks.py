@@ -9,6 +9,7 @@ worked out by hand, not built by calling ``param_error``.
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -41,6 +42,18 @@ def test_scalar_clip_and_where_are_numpys_on_floats() -> None:
     assert [SCALAR_OPS.where(c, 3.0, 4.0) for c in (True, False)] == ARRAY_OPS.where([True, False], 3.0, 4.0).tolist()
 
 
+def test_scalar_clip_returns_a_value_on_a_bound_itself_as_numpys_clip_does() -> None:
+    # A value equal to a bound is returned as it is, not replaced by the bound: the two differ only
+    # in the sign of a zero (-0.0 == 0.0), which np.clip keeps, so step (SCALAR_OPS) and dynamics
+    # (ARRAY_OPS) return the same bits. -0.0 at lo = 0.0 stays -0.0; 0.0 at hi = -0.0 stays 0.0.
+    at_low = SCALAR_OPS.clip(-0.0, 0.0, 1.0)
+    at_high = SCALAR_OPS.clip(0.0, -1.0, -0.0)
+    assert at_low == 0.0 and math.copysign(1.0, at_low) == -1.0
+    assert at_high == 0.0 and math.copysign(1.0, at_high) == 1.0
+    assert np.signbit(ARRAY_OPS.clip(np.array([-0.0]), 0.0, 1.0)).tolist() == [True]
+    assert np.signbit(ARRAY_OPS.clip(np.array([0.0]), -1.0, -0.0)).tolist() == [False]
+
+
 # ------------------------------------------------------------------ check_batch
 def test_check_batch_returns_float64_states_and_int64_actions() -> None:
     s, a = check_batch([[1, 2, 3, 4], [5, 6, 7, 8], [0, 0, 0, 0]], np.array([1, 0, 1], dtype=np.int32), 4, 2, OWNER)
@@ -49,6 +62,14 @@ def test_check_batch_returns_float64_states_and_int64_actions() -> None:
     # n (3) differs from d (4): the actions' shape is checked against n, the states' rows
     s, a = check_batch(np.zeros((3, 4)), [0, 1, 1], 4, 2, OWNER)
     assert s.shape == (3, 4) and a.tolist() == [0, 1, 1]
+
+
+def test_check_batch_does_not_copy_a_batch_that_is_already_float64_and_int64() -> None:
+    # the batch path is the bulk one: states and actions of the right dtypes are used in place
+    states, actions = np.zeros((3, 4)), np.array([1, 0, 1], dtype=np.int64)
+    s, a = check_batch(states, actions, 4, 2, OWNER)
+    assert np.shares_memory(s, states) and np.shares_memory(a, actions)
+    assert a.dtype == np.int64 and a.tolist() == [1, 0, 1]
 
 
 def test_check_batch_accepts_an_empty_batch_given_as_plain_lists() -> None:
