@@ -101,6 +101,7 @@ class StateActionTransform(gym.Wrapper[np.ndarray, np.int64, np.ndarray, np.int6
         if not isinstance(aspace, spaces.Discrete):
             raise param_error("env", owner, "an env with a Discrete action space", aspace, TypeError)
         d, n = int(space.shape[0]), int(aspace.n)
+        self._action_start = int(aspace.start)  # wrapper actions are indices 0..n-1; inner ones start here
         self._perm = _check_permutation(np.arange(d) if permutation is None else permutation, d, "permutation", owner)
         sc = np.ones(d) if scale is None else check_finite_array(scale, "scale", owner, ndim=1)
         if sc.shape != (d,) or np.any(sc == 0):
@@ -235,5 +236,6 @@ class StateActionTransform(gym.Wrapper[np.ndarray, np.int64, np.ndarray, np.int6
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
             raise param_error("action", "StateActionTransform.step", f"an integer in [0, {self._aperm.size})", action)
-        obs, reward, terminated, truncated, info = self.env.step(np.int64(self._aperm[int(action)]))
+        inner_action = np.int64(self._action_start + self._aperm[int(action)])
+        obs, reward, terminated, truncated, info = self.env.step(inner_action)
         return self.from_inner(obs), reward, terminated, truncated, info

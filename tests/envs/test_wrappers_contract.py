@@ -96,6 +96,41 @@ def test_reset_passes_the_seed_and_step_the_relabelled_action() -> None:
         assert (r, term, trunc) == (r2, term2, trunc2)
 
 
+class Walk(gym.Env):
+    """A 1-D walk whose actions are -1, 0, 1 (``Discrete(3, start=-1)``); it records each action it gets."""
+
+    observation_space = spaces.Box(-10.0, 10.0, (1,), np.float64)
+    action_space = spaces.Discrete(3, start=-1)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.x, self.received = 0.0, []
+        return np.array([self.x]), {}
+
+    def step(self, action: np.int64) -> tuple[np.ndarray, float, bool, bool, dict]:
+        assert self.action_space.contains(action), action
+        self.received.append(int(action))
+        self.x += float(action)
+        return np.array([self.x]), 0.0, False, False, {}
+
+
+def test_an_inner_space_that_does_not_start_at_0_gets_its_own_actions() -> None:
+    # wrapper actions are the indices 0..2 (Discrete(3), as the agents ask); index k is the inner
+    # space's k-th action, start + k = -1, 0, 1, before and after a relabelling
+    identity = StateActionTransform(Walk())
+    assert identity.action_space == spaces.Discrete(3) and identity.action_space.start == 0
+    assert identity.action_values.tolist() == [-1.0, 0.0, 1.0]
+    identity.reset(seed=0)
+    assert [identity.step(a)[0].tolist() for a in (0, 1, 2, 2)] == [[-1.0], [-1.0], [0.0], [1.0]]
+    assert identity.unwrapped.received == [-1, 0, 1, 1]
+    relabelled = StateActionTransform(Walk(), action_permutation=[2, 0, 1])
+    relabelled.reset(seed=0)
+    for a in (0, 1, 2):
+        relabelled.step(a)
+    assert relabelled.unwrapped.received == [1, -1, 0]
+    assert relabelled.action_map.tolist() == [1, 2, 0]
+
+
 # ------------------------------------------------------------------ random
 def test_random_draws_spread_scales_random_signs_and_honours_its_switches() -> None:
     env = gym.make("PoleSwingUp-v0")
