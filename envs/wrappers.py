@@ -38,6 +38,22 @@ def _check_permutation(p: Any, n: int, param: str, owner: str) -> np.ndarray:
     return arr.astype(np.int64)
 
 
+def _check_state(state: Any, d: int, owner: str) -> np.ndarray:
+    """``options["state"]`` refused unless a real array of shape (d,), before any arithmetic: float64
+    conversion would parse strings, take booleans as 0/1 and drop imaginary parts, and a shape (1,)
+    would broadcast over all d dimensions. Finiteness and the box are the inner env's to check."""
+    name = "options['state']"
+    try:
+        raw = np.asarray(state)
+    except (TypeError, ValueError) as exc:
+        raise param_error(name, owner, "an array of real numbers", type(state).__name__, TypeError) from exc
+    if raw.dtype.kind not in "iuf":
+        raise param_error(name, owner, "an array of real numbers", f"dtype {raw.dtype}", TypeError)
+    if raw.shape != (d,):
+        raise param_error(name, owner, f"of shape ({d},)", f"shape {raw.shape}")
+    return raw
+
+
 class StateActionTransform(gym.Wrapper[np.ndarray, np.int64, np.ndarray, np.int64], gym.utils.RecordConstructorArgs):
     """The wrapped task in permuted, rescaled, sign-flipped coordinates with relabelled actions.
 
@@ -229,7 +245,8 @@ class StateActionTransform(gym.Wrapper[np.ndarray, np.int64, np.ndarray, np.int6
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if options and "state" in options:
-            options = {**options, "state": self.to_inner(np.asarray(options["state"], dtype=np.float64))}
+            state = _check_state(options["state"], self.matrix.shape[0], "StateActionTransform.reset")
+            options = {**options, "state": self.to_inner(state)}
         obs, info = self.env.reset(seed=seed, options=options)
         return self.from_inner(obs), info
 

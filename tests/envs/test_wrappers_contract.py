@@ -213,3 +213,33 @@ def test_bad_step_action_exactly(action: object, got: str) -> None:
     message = f"The 'action' parameter of StateActionTransform.step must be an integer in [0, 2). Got {got} instead."
     with pytest.raises(ParameterValueError, match=exactly(message)):
         env.step(action)
+
+
+@pytest.mark.parametrize(
+    ("state", "cls", "expected", "got"),
+    [
+        ([0.1], ParameterValueError, "of shape (4,)", "'shape (1,)'"),  # would broadcast over the 4 dimensions
+        ([0.0, 0.0, 0.0], ParameterValueError, "of shape (4,)", "'shape (3,)'"),
+        ([[0.0, 0.0, 0.0, 0.0]], ParameterValueError, "of shape (4,)", "'shape (1, 4)'"),
+        ([True, False, False, False], ParameterTypeError, "an array of real numbers", "'dtype bool'"),
+        (["0.1", "0", "0", "0"], ParameterTypeError, "an array of real numbers", "'dtype <U3'"),
+        (np.array([0.1 + 1j, 0, 0, 0]), ParameterTypeError, "an array of real numbers", "'dtype complex128'"),
+        ([0.1, 0.0, 0.0, [0.0]], ParameterTypeError, "an array of real numbers", "'list'"),  # ragged
+    ],
+)
+def test_bad_reset_state_exactly(state: object, cls: type, expected: str, got: str) -> None:
+    # refused as the inner env's own reset refuses them, before the change of coordinates
+    message = f"The 'options['state']' parameter of StateActionTransform.reset must be {expected}. Got {got} instead."
+    env = _wrapped()
+    with pytest.raises(cls, match=exactly(message)) as info:
+        env.reset(options={"state": state})
+    assert type(info.value) is cls
+
+
+def test_reset_state_of_integers_is_taken_as_floats() -> None:
+    # wrapper coordinates o_i = SCALE[i] * s[PERM[i]] (no offset): o = (0, 1, 0, -1) is the inner
+    # s = (x, x_dot, theta, theta_dot) = (1 / 1.5, -1 / -1, 0 / -2, 0 / 0.5)
+    env = StateActionTransform(gym.make("PoleSwingUp-v0"), permutation=PERM, scale=SCALE)
+    obs, _ = env.reset(options={"state": np.array([0, 1, 0, -1], dtype=np.int32)})
+    assert env.unwrapped.state.tolist() == [1 / 1.5, 1.0, 0.0, 0.0]
+    assert obs.dtype == np.float64 and obs.tolist() == [0.0, 1.0, 0.0, -1.0]
