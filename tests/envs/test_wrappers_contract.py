@@ -9,6 +9,7 @@ project's format ("The '<param>' parameter of <owner> must be <expected>. Got <g
 from __future__ import annotations
 
 import re
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -129,6 +130,47 @@ def test_an_inner_space_that_does_not_start_at_0_gets_its_own_actions() -> None:
         relabelled.step(a)
     assert relabelled.unwrapped.received == [1, -1, 0]
     assert relabelled.action_map.tolist() == [1, 2, 0]
+
+
+class LongDouble(gym.Env):
+    """A 2-D env whose spaces and observations are long doubles (80-bit on x86-64 Linux)."""
+
+    observation_space = spaces.Box(np.array([-1.0, -4.0]), np.array([1.0, 4.0]), dtype=np.longdouble)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.s = np.array([0.5, -2.0], dtype=np.longdouble)
+        return self.s.copy(), {}
+
+    def step(self, action: np.int64) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.s = self.s + np.array([0.25, 1.0], dtype=np.longdouble) * (1 if action == 1 else -1)
+        return self.s.copy(), 0.0, False, False, {}
+
+
+def test_an_inner_env_in_long_double_is_seen_in_float64() -> None:
+    # The wrapper's coordinates are float64 whatever the inner dtype: its observation space is
+    # built from float64 bounds (Gymnasium warns when a Box is given long-double bounds to cast
+    # down), and each observation is float64, so it lies in that space (Box.contains refuses a
+    # long double, which cannot be cast to float64 safely). Where np.longdouble is float64 this
+    # checks nothing more than the float64 case.
+    inner = LongDouble()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = StateActionTransform(inner, permutation=[1, 0], scale=[2.0, -0.5], offset=[0.25, 0.0])
+    # o = (2 s1 + 0.25, -0.5 s0): s1 in [-4, 4] gives [-7.75, 8.25], s0 in [-1, 1] gives [-0.5, 0.5]
+    space = env.observation_space
+    assert space.dtype == np.float64 and space.low.tolist() == [-7.75, -0.5] and space.high.tolist() == [8.25, 0.5]
+    obs, _ = env.reset(seed=0)  # s = (0.5, -2)
+    assert obs.dtype == np.float64 and obs.tolist() == [-3.75, -0.25] and space.contains(obs)
+    obs = env.step(1)[0]  # s = (0.75, -1)
+    assert obs.dtype == np.float64 and obs.tolist() == [-1.75, -0.375] and space.contains(obs)
+    for convert, given, expected in [
+        (env.from_inner, [0.75, -1.0], [-1.75, -0.375]),
+        (env.to_inner, [-1.75, -0.375], [0.75, -1.0]),
+    ]:
+        out = convert(np.array(given, dtype=np.longdouble))
+        assert out.dtype == np.float64 and out.tolist() == expected
 
 
 # ------------------------------------------------------------------ random
