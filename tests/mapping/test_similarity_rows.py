@@ -7,6 +7,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
 from scipy.spatial.distance import cdist
 from test_variants import _greedy_reference
 
@@ -183,3 +184,24 @@ def test_k_nearest_draws_from_exactly_the_k_nearest_one_integer_per_query():
     # the plain nearest (k = 1, no draw) past two chunks
     Q2 = r.normal(size=(2 * _CHUNK + 10, 2))
     np.testing.assert_array_equal(assign_nearest(Q2, C), cdist(Q2, C, "sqeuclidean").argmin(axis=1))
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).eps == np.finfo(np.float64).eps, reason="long double is double here")
+def test_mahalanobis_converts_long_double_rows_to_float64():
+    """np.linalg has no long double (its Cholesky refuses float128): the covariance is
+    estimated from the pool converted to float64 and the rows are mapped in float64, so
+    long double rows give the float64 rows' map and the float64 look-up."""
+    rng = np.random.default_rng(9)
+    Q = rng.normal(size=(30, 3)) * np.array([1.0, 4.0, 0.3])
+    C = rng.normal(size=(20, 3)) * np.array([1.0, 4.0, 0.3])
+    Ql, Cl = Q.astype(np.longdouble), C.astype(np.longdouble)
+    pooled = np.vstack([Q, C])
+    cov = np.cov(pooled, rowvar=False)
+    cov += MAHALANOBIS_RIDGE * np.mean(np.diag(cov)) * np.eye(3)
+    ref = cdist(Q, C, "mahalanobis", VI=np.linalg.inv(cov))
+    f = metric_transform("mahalanobis", np.vstack([Ql, Cl]))
+    fq, fc = f(Ql), f(Cl)
+    assert fq.dtype == fc.dtype == np.float64
+    np.testing.assert_allclose(cdist(fq, fc), ref, rtol=1e-10)
+    np.testing.assert_array_equal(nearest_indices(Ql, Cl, "mahalanobis"), ref.argmin(axis=1))
+    np.testing.assert_array_equal(pair_by_similarity(Cl, Ql, "mahalanobis")[:, 0], ref.argmin(axis=1))
