@@ -53,18 +53,23 @@ def _pad(a: np.ndarray, width: int, value: float = 0) -> np.ndarray:
 def _top_k(
     Q: np.ndarray, C: np.ndarray, c_sq: np.ndarray, free: np.ndarray, k: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The (up to) k nearest free candidates of each query, sorted by (distance, index)."""
-    n_free = int(free.sum())
-    k = max(1, min(k, n_free))
+    """The (up to) k nearest free candidates of each query, sorted by (distance, index).
+
+    Only the free columns are searched (not all of them with the taken ones masked as inf:
+    a free candidate at distance inf, from a query whose ‖q‖² overflows, would tie with
+    them). ``cols`` is increasing, so the (distance, column) order is the (distance, index)
+    order."""
+    cols = np.flatnonzero(free)
+    k = max(1, min(k, cols.size))
     idx = np.empty((Q.shape[0], k), dtype=np.int64)
     dist = np.empty((Q.shape[0], k))
+    C, c_sq = C[cols], c_sq[cols]
     for s in range(0, Q.shape[0], _CHUNK):
         D = _sq_dists(Q[s:s + _CHUNK], C, c_sq)
-        D[:, ~free] = np.inf
         part = np.argpartition(D, k - 1, axis=1)[:, :k] if k < D.shape[1] else np.tile(np.arange(D.shape[1]), (D.shape[0], 1))
         pd = np.take_along_axis(D, part, axis=1)
         order = np.lexsort((part, pd), axis=1)
-        idx[s:s + _CHUNK] = np.take_along_axis(part, order, axis=1)
+        idx[s:s + _CHUNK] = cols[np.take_along_axis(part, order, axis=1)]
         dist[s:s + _CHUNK] = np.take_along_axis(pd, order, axis=1)
     return idx, dist
 

@@ -205,3 +205,36 @@ def test_mahalanobis_converts_long_double_rows_to_float64():
     np.testing.assert_allclose(cdist(fq, fc), ref, rtol=1e-10)
     np.testing.assert_array_equal(nearest_indices(Ql, Cl, "mahalanobis"), ref.argmin(axis=1))
     np.testing.assert_array_equal(pair_by_similarity(Cl, Ql, "mahalanobis")[:, 0], ref.argmin(axis=1))
+
+
+def test_unique_assignment_stays_balanced_when_squared_distances_overflow():
+    """Queries scaled by 1e157: ‖q‖² overflows, so every distance of such a query is inf and
+    all candidates tie. The docstring's balance (each candidate ⌊n/m⌋ or ⌈n/m⌉ times) must
+    hold all the same: a rebuilt top-k list holds free candidates only. (Masking the taken
+    candidates as inf let them tie with the free ones at inf and be assigned again: counts
+    from 1 to 4 on the first draw, 0 to 5 and 0 to 8 on the next ones.)"""
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        C = rng.normal(size=(100, 2))
+        Q = rng.normal(size=(250, 2)) * 0.1
+        Q[rng.random(250) < 0.3] *= 1e157
+        with np.errstate(over="ignore"):  # the overflow is the point
+            assert np.isinf((Q * Q).sum(axis=1)).sum() > 50
+            counts = np.bincount(assign_nearest(Q, C, replace=False), minlength=100)
+        assert counts.min() == 2 and counts.max() == 3, (counts.min(), counts.max())
+
+
+def test_top_k_of_a_query_at_infinite_distance_is_the_free_candidates_in_index_order():
+    """Every distance of the query is inf: sorted by (distance, index), its nearest free
+    candidates are the free ones in index order, never a taken one."""
+    from gym_transfer.mapping.similarity import _top_k
+
+    C = np.arange(12.0).reshape(6, 2)
+    Q = np.array([[1e157, 1e157], [-3e160, 2.0]])
+    free = np.array([0, 1, 0, 1, 1, 0], bool)
+    for k, want in ((1, [1]), (2, [1, 3]), (3, [1, 3, 4]), (64, [1, 3, 4])):
+        with np.errstate(over="ignore"):
+            idx, dist = _top_k(Q, C, (C * C).sum(1), free, k)
+        assert idx.dtype == np.int64 and dist.dtype == np.float64
+        assert idx.tolist() == [want, want], k
+        np.testing.assert_array_equal(dist, np.inf)
