@@ -40,7 +40,8 @@ mutation: $(STAMP)
 
 # The same mutants (mutmut's own generator) run without `mutmut run`: one forked pytest per
 # mutant under a CPU-seconds limit, resumable; results in build/mutation_fork/<module>/results.json.
-# MODULE=mapping/projection (one module), MUTATION_ARGS="--cpu-limit 60 --names FILE".
+# MODULE=mapping/projection (one module), MUTATION_ARGS="--cpu-limit 60 --names FILE"; the fast
+# way (docs/testing.md, session 7): MUTATION_ARGS="--by-file --collect-once --fast-first --cpu-limit 60".
 mutation-fork: $(STAMP)
 	@$(PY) -c "import mutmut" 2>/dev/null || $(PY) -m pip install --quiet -c constraints.txt -e ".[mutation]"
 	nice -n 10 $(PY) tests/mutation/run_mutants.py $(MODULE) $(MUTATION_ARGS)
