@@ -238,3 +238,23 @@ def test_top_k_of_a_query_at_infinite_distance_is_the_free_candidates_in_index_o
         assert idx.dtype == np.int64 and dist.dtype == np.float64
         assert idx.tolist() == [want, want], k
         np.testing.assert_array_equal(dist, np.inf)
+
+
+def test_top_k_past_argpartitions_full_sort_size_of_free_columns():
+    """_top_k searches the free columns only, so their number is the size argpartition sees:
+    300 free of 420 (this NumPy's SIMD argpartition sorts rows of up to 256 fully, where a
+    wrong ``kth`` would not show). Against a brute-force sort of the free candidates."""
+    from gym_transfer.mapping.similarity import _sq_dists, _top_k
+
+    rng = np.random.default_rng(8)
+    Q, C = rng.normal(size=(9, 2)), rng.normal(size=(420, 2))
+    free = np.zeros(420, bool)
+    free[rng.choice(420, size=300, replace=False)] = True
+    c_sq = (C * C).sum(1)
+    D = _sq_dists(Q, C, c_sq)
+    cols = np.flatnonzero(free)
+    for k in (1, 2, 3, 64, 299):
+        want = cols[np.argsort(D[:, cols], axis=1, kind="stable")[:, :k]]  # continuous points: no ties
+        idx, dist = _top_k(Q, C, c_sq, free, k)
+        np.testing.assert_array_equal(idx, want)
+        np.testing.assert_array_equal(dist, np.take_along_axis(D, want, axis=1))
