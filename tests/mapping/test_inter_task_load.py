@@ -92,6 +92,11 @@ CASES = {
     "alpha_project infinite": (dict(meta=_meta_set("alpha_project", float("inf"))),
                                "its solver penalties are infinite"),
 }
+# a saved metric that is neither a name nor None (None: a callable's, which load replaces by a name to check the
+# rest) is checked as fit checks it (kills load's "probe = chi if ... and False": the metric went unchecked)
+CASES["metric of the wrong type"] = (
+    dict(meta=lambda m: {**m, "params": {**m["params"], "metric": 5}}),
+    "The 'metric' parameter of InterTaskMapping must be a metric name or a callable. Got 'int' instead.")
 if not torch.cuda.is_available():
     CASES["SPGP on a CUDA device"] = (
         dict(meta=lambda m: {**m, "params": {**m["params"], "device": "cuda:1"}}),
