@@ -21,6 +21,7 @@ __all__ = [
     "SCALAR_OPS",
     "ARRAY_OPS",
     "check_batch",
+    "check_real_array",
     "check_reset_state",
     "check_action",
     "import_pygame",
@@ -87,19 +88,24 @@ def check_action(action: Any, n_actions: int, owner: str) -> int:
     return a
 
 
+def check_real_array(value: Any, name: str, owner: str) -> np.ndarray:
+    """``np.asarray(value)``, refused unless its dtype is integer or real: float64 conversion would parse
+    strings, take booleans as 0/1 and drop imaginary parts without a word."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise param_error(name, owner, "an array of real numbers", type(value).__name__, TypeError) from exc
+    if raw.dtype.kind not in "iuf":
+        raise param_error(name, owner, "an array of real numbers", f"dtype {raw.dtype}", TypeError)
+    return raw
+
+
 def check_reset_state(
     state: Any, low: np.ndarray, high: np.ndarray, owner: str
 ) -> np.ndarray:
     """Validate ``options["state"]``: shape (d,), finite, inside ``[low, high]``."""
     name = "options['state']"
-    try:
-        raw = np.asarray(state)
-    except (TypeError, ValueError) as exc:
-        raise param_error(name, owner, "an array of real numbers", type(state).__name__, TypeError) from exc
-    # float64 conversion would parse strings and drop imaginary parts without a word
-    if raw.dtype.kind not in "iuf":
-        raise param_error(name, owner, "an array of real numbers", f"dtype {raw.dtype}", TypeError)
-    s = np.array(raw, dtype=np.float64)
+    s = np.array(check_real_array(state, name, owner), dtype=np.float64)
     if s.shape != low.shape:
         raise param_error(name, owner, f"of shape {low.shape}", f"shape {s.shape}")
     if not np.all(np.isfinite(s)):

@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from gym_transfer import env_protocol
 from gym_transfer._validation import check_finite_array, check_random_state, param_error
-from gym_transfer.envs._common import check_batch
+from gym_transfer.envs._common import check_batch, check_real_array
 
 __all__ = ["StateActionTransform"]
 
@@ -43,12 +43,7 @@ def _check_state(state: Any, d: int, owner: str) -> np.ndarray:
     conversion would parse strings, take booleans as 0/1 and drop imaginary parts, and a shape (1,)
     would broadcast over all d dimensions. Finiteness and the box are the inner env's to check."""
     name = "options['state']"
-    try:
-        raw = np.asarray(state)
-    except (TypeError, ValueError) as exc:
-        raise param_error(name, owner, "an array of real numbers", type(state).__name__, TypeError) from exc
-    if raw.dtype.kind not in "iuf":
-        raise param_error(name, owner, "an array of real numbers", f"dtype {raw.dtype}", TypeError)
+    raw = check_real_array(state, name, owner)
     if raw.shape != (d,):
         raise param_error(name, owner, f"of shape ({d},)", f"shape {raw.shape}")
     return raw
