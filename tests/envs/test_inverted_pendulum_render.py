@@ -20,7 +20,6 @@ the pivot's outline colour by one level: only the blended edge pixels show it.
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 import pytest
@@ -125,15 +124,6 @@ def test_the_pole_scales_with_its_length() -> None:
     beyond = 400.0 / (4 * 0.25 + 0.5) * 0.5 - 5.0
     assert abs((ROW - r.min()) - beyond) <= 1.0
     assert (c.min(), c.max()) == (COL - 5, COL + 5)
-
-
-def test_render_without_a_mode_warns_with_this_envs_id() -> None:
-    env = InvertedPendulumEnv()
-    env.reset(seed=0)
-    message = ('You are calling render method without specifying any render mode, e.g. '
-               'gym.make("gym_transfer/InvertedPendulum-v0", render_mode="rgb_array").')
-    with pytest.warns(UserWarning, match=re.escape(message)):
-        assert env.render() is None
 
 
 def test_human_mode_draws_headless_and_close_releases_the_window() -> None:

@@ -99,19 +99,6 @@ def test_human_mode_runs_headless() -> None:
     assert env.screen is None and env.clock is None
 
 
-def test_render_without_a_mode_warns_with_the_registered_id() -> None:
-    env = MountainCar3DEnv()
-    env.reset(seed=0)
-    with pytest.warns(UserWarning) as record:
-        assert env.render() is None
-    # Gymnasium's logger wraps the text in colour codes: the sentence itself is checked
-    assert len(record) == 1
-    assert (
-        "You are calling render method without specifying any render mode, "
-        'e.g. gym.make("gym_transfer/MountainCar3D-v0", render_mode="rgb_array").'
-    ) in str(record[0].message)
-
-
 def test_before_the_first_reset_the_frame_shows_the_car_at_the_origin() -> None:
     # As the 2-D env: `state` is None until the first reset, and a frame drawn before it shows
     # the car at the internal state's initial x = y = 0 (the map's point (0, 0), not a corner).

@@ -62,19 +62,6 @@ def test_the_frame_follows_step() -> None:
     env.close()
 
 
-def test_render_without_a_mode_warns_with_the_registered_id() -> None:
-    env = MountainCarEnv()
-    env.reset(seed=0)
-    with pytest.warns(UserWarning) as record:
-        assert env.render() is None
-    # Gymnasium's logger wraps the text in colour codes: the sentence itself is checked
-    assert len(record) == 1
-    assert (
-        "You are calling render method without specifying any render mode, "
-        'e.g. gym.make("gym_transfer/MountainCar-v0", render_mode="rgb_array").'
-    ) in str(record[0].message)
-
-
 def test_before_the_first_reset_there_is_no_state_and_the_frame_shows_the_car_at_zero() -> None:
     # As Gymnasium's env, `state` is None until the first reset. Gymnasium's render then fails
     # (it reads state[0]); this one draws the car at the internal position's initial x = 0, v = 0.

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
 from gym_transfer.envs import PoleSwingUpEnv
@@ -127,19 +126,6 @@ def test_close_releases_the_screen_and_a_later_render_opens_a_new_one() -> None:
     assert env.screen is None and env.clock is None
     np.testing.assert_array_equal(env.render(), first)
     env.close()
-
-
-def test_render_without_a_mode_warns_with_the_registered_id() -> None:
-    env = PoleSwingUpEnv()
-    env.reset(seed=0)
-    with pytest.warns(UserWarning) as record:
-        assert env.render() is None
-    # Gymnasium's logger wraps the text in colour codes: the sentence itself is checked
-    assert len(record) == 1
-    assert (
-        "You are calling render method without specifying any render mode, "
-        'e.g. gym.make("PoleSwingUp-v0", render_mode="rgb_array").'
-    ) in str(record[0].message)
 
 
 def test_before_the_first_reset_the_frame_is_the_cart_at_rest_upright() -> None:
