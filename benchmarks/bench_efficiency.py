@@ -433,7 +433,7 @@ def narrowing(runs: list[dict[str, str]], mode: str = "simulate") -> list[dict[s
         if not reps_have:
             continue
         top = len(reps_have)
-        for r_max in sorted({x for x in (1, 2, 4, 8, 16, top) if x <= top}):  # the first r_max sets of each seed
+        for r_max in sorted({x for x in (1, 2, 4, 8, 16, 32, 64, top) if x <= top}):  # the first r_max sets of each seed
             sub = [r for r in runs if int(r["rep"]) < r_max]
             seeds, M = paired_means(sub, pair, mode, arms=("learned", "comparator", "exact"))
             if len(seeds) < 3:
@@ -475,6 +475,33 @@ def by_seed_count(runs: list[dict[str, str]], first: int = 20, mode: str = "simu
             rows = {r["ratio"]: r for r in ratio_rows(runs, pair, mode, seeds=sub, stats=("mean",))}
             if rows:
                 out.append({"pair": pair, "seeds": f"{min(sub)}–{max(sub)}", **rows})
+    return out
+
+
+def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simulate") -> list[dict[str, Any]]:
+    """Ratios of means on held-out sets ``0 … first − 1``, on the sets after them, and on all.
+
+    The pre-registered view of a pair extended by more sets on the same fits: its sets
+    ``first …`` are fresh data, so a criterion applied to them alone is not a second look at
+    the first ones. Only pairs with more than ``first`` sets get rows.
+
+    Returns
+    -------
+    list of dict
+        One per (pair, range): ``pair``, ``sets`` ("0–15", "16–79", "0–79") and, per ratio of
+        :data:`RATIOS`, its :func:`ratio_rows` row (statistic "mean").
+    """
+    out = []
+    for pair in PAIRS:
+        reps = {int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode}
+        if not reps or max(reps) < first:
+            continue
+        top = max(reps) + 1
+        for lo, hi in ((0, first), (first, top), (0, top)):
+            sub = [r for r in runs if lo <= int(r["rep"]) < hi]
+            rows = {r["ratio"]: r for r in ratio_rows(sub, pair, mode, stats=("mean",))}
+            if rows:
+                out.append({"pair": pair, "sets": f"{lo}–{hi - 1}", **rows})
     return out
 
 
@@ -570,6 +597,21 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
             e = r["efficiency"]
             lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['seeds']} | {e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS) + " |")
+    ranges = by_set_range(runs)
+    if ranges:
+        lines += ["", "## The first 16 held-out sets and the sets added after them (TrLSPI simulate)", "",
+                  "Ratio of means [95 % paired BCa bootstrap over seeds] on the same fits and seeds, restricted by "
+                  "held-out set. The sets after the first 16 are fresh data: a plan that adds them judges the goal "
+                  "on them alone (the row marked *fresh*).", "",
+                  "| pair | sets | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " | efficiency ≥ 0.9 |",
+                  "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |"]
+        for r in ranges:
+            e = r["efficiency"]
+            fresh = not r["sets"].startswith("0–")
+            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['sets']}{' (*fresh*)' if fresh else ''} | "
+                         f"{e['n_seeds']} × {e['reps_per_seed']} | "
+                         + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
+                         + f" | {status(e)} |")
     lines += ["", "## The learned mappings", "",
               "| pair | seeds | min R² over state dims (mean, min) | symmetry chosen | fit CPU s (median) |",
               "| --- | --- | --- | --- | --- |"]

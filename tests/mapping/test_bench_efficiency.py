@@ -152,6 +152,25 @@ def test_by_seed_count_gives_the_first_20_seeds_and_all() -> None:
     assert [r["seeds"] for r in be.by_seed_count(runs, first=30) if r["pair"] == "psu-to-psu"] == ["0–24"]
 
 
+def test_by_set_range_splits_the_first_sets_from_the_fresh_ones() -> None:
+    rng = np.random.default_rng(3)
+    runs = _runs({s: {"comparator": list(rng.uniform(100, 3000, 6)), "learned": list(rng.uniform(100, 3000, 6))}
+                  for s in range(5)})
+    rows = [r for r in be.by_set_range(runs, first=2) if r["pair"] == "psu-to-psu"]
+    assert [(r["sets"], r["efficiency"]["reps_per_seed"]) for r in rows] == [("0–1", "2"), ("2–5", "4"), ("0–5", "6")]
+
+    def value(lo: int, hi: int) -> float:
+        sub = [r for r in runs if lo <= int(r["rep"]) < hi]
+        _, M = be.paired_means(sub, "psu-to-psu", "simulate")
+        return float(M["learned"].mean() / M["comparator"].mean())
+
+    for r, (lo, hi) in zip(rows, ((0, 2), (2, 6), (0, 6)), strict=True):
+        assert r["efficiency"]["value"] == pytest.approx(value(lo, hi))
+    assert len({round(r["efficiency"]["value"], 9) for r in rows}) == 3
+    # a pair with no more sets than `first` has no such view
+    assert [r for r in be.by_set_range(runs, first=6) if r["pair"] == "psu-to-psu"] == []
+
+
 # ------------------------------------------------------------------ fits and arms
 def _fit(pair: str, seed: int, matrix: np.ndarray, sym: str, rev: str = "r1", offset: Any = None) -> dict[str, str]:
     d = matrix.shape[0]
