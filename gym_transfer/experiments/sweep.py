@@ -16,7 +16,6 @@ import contextlib
 import json
 import os
 import time
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from tqdm.auto import tqdm
 from gym_transfer._io import atomic_write
 from gym_transfer._threads import deterministic_threads
 from gym_transfer._validation import check_positive_int, param_error
+from gym_transfer._warnings import warn
 from gym_transfer.experiments.config import SweepConfig
 from gym_transfer.experiments.methods import MethodSpec, get_method
 from gym_transfer.experiments.pipeline import build_seed_artefacts
@@ -273,7 +273,7 @@ def _run_sweep_locked(
                 for seed, err in _stream(pkw, tasks, chunk=max(1, abs(n_jobs))):
                     if err:
                         seed_errors[seed] = err
-                        warnings.warn(err, RuntimeWarning, stacklevel=2)
+                        warn(err, RuntimeWarning)  # at the user's line (stacklevel=2 named run_sweep's)
                     bar.update(1)
         # 2. the runs; rows reach the CSV as they finish, so an interrupted sweep resumes
         failed_rows = []
@@ -293,9 +293,7 @@ def _run_sweep_locked(
                 append_rows(csv_path, [row])
                 if row["error"]:
                     n_failed += 1
-                    warnings.warn(
-                        f"run {run_key(row)} failed: {row['error'][:300]}", RuntimeWarning, stacklevel=2
-                    )
+                    warn(f"run {run_key(row)} failed: {row['error'][:300]}", RuntimeWarning)
                 bar.set_postfix_str(f"{row['method']} n={row['n_samples']}: {row['control_steps']:.0f} steps")
                 bar.update(1)
 

@@ -86,7 +86,7 @@ MODULES: dict[str, list[str]] = {
     # the sweep's resume, locking and config checks (issue 15: "the sweep's records and resume")
     "experiments/sweep": ["tests/experiments/test_sweep_resume_false.py", "tests/experiments/test_sweep_safety.py",
                           "tests/experiments/test_cli_validation.py", "tests/test_atomic_reports.py",
-                          "tests/experiments/test_sweep.py"],
+                          "tests/experiments/test_sweep.py", "tests/experiments/test_sweep_contract.py"],
     # the top-level envs/ package, installed as gym_transfer.envs (see _prepare): every env
     # test but the timing benchmark (7 s for all of tests/envs; one file per env would miss
     # the registration, API and property tests that step every env)

@@ -1,0 +1,147 @@
+"""run_sweep's contract beyond its rows: the run order, the config file's checks, messages
+and merged settings, the result's fields, failure counts and warnings, the progress bar,
+and a backend that cannot stream (chunked).
+
+Written from the mutants of ``experiments/sweep`` that the other sweep tests let
+through (docs/testing.md, session 9). Only the cheap baseline ``random-uniform`` runs
+here, so no χ is fit.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+
+import pytest
+
+import gym_transfer.experiments.sweep as sweep_mod
+from gym_transfer.experiments import SweepConfig, register_method, run_sweep
+from gym_transfer.experiments.methods import _REGISTRY
+from gym_transfer.experiments.records import run_key
+
+TIMING = {"lspi_time_s", "sample_time_s", "chi_fit_time_s", "eval_time_s", "run_time_s"}
+CHEAP = dict(methods=("random-uniform",), grid=(60, 80), seeds=(0,), n_eval_episodes=2, max_control_steps=50,
+             n_source=300, n_target=200, sarsa_episodes=20)
+
+
+def _comparable(rows):
+    return sorted(tuple(sorted((k, v) for k, v in r.items() if k not in TIMING)) for r in rows)
+
+
+def test_plan_runs_puts_the_largest_sample_count_first():
+    cfg = SweepConfig(**{**CHEAP, "grid": (200, 600, 400), "seeds": (1, 0), "methods": ("random-uniform",
+                                                                                    "random-episodes")})
+    assert sweep_mod.plan_runs(cfg) == [
+        (m, n, s) for n in (600, 400, 200) for s in (1, 0) for m in ("random-uniform", "random-episodes")
+    ]
+
+
+def test_a_config_file_of_another_format_is_refused_with_its_reason(tmp_path):
+    path = tmp_path / sweep_mod.CONFIG_NAME
+    path.write_text(json.dumps({"format": "something else", "config": {}}))
+    with pytest.raises(ValueError) as err:
+        run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
+    assert str(err.value) == f"{path} is not a valid sweep config file: not a sweep config"
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match=f"^{path} is not a valid sweep config file: Expecting property name"):
+        run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
+    assert not (tmp_path / "results.csv").exists()
+
+
+def test_other_settings_are_refused_naming_exactly_the_differing_ones(tmp_path):
+    sweep_mod._check_config_file(tmp_path, SweepConfig(**CHEAP))
+    other = SweepConfig(**{**CHEAP, "n_eval_episodes": 3, "max_control_steps": 60})
+    with pytest.raises(ValueError) as err:
+        run_sweep(other, tmp_path, verbose=0)
+    assert str(err.value) == (
+        f"{tmp_path} holds a sweep run with other settings (differing: max_control_steps, n_eval_episodes). "
+        "Use another output directory, or the same settings to resume or extend it."
+    )
+
+
+def test_an_extended_sweep_records_the_union_of_its_grid_seeds_and_methods(tmp_path):
+    first = SweepConfig(**{**CHEAP, "grid": (80, 60), "seeds": (3, 1), "methods": ("random-uniform",)})
+    sweep_mod._check_config_file(tmp_path, first)
+    more = first.replace(grid=(100, 60), seeds=(2, 1), methods=("random-episodes", "random-uniform"))
+    sweep_mod._check_config_file(tmp_path, more)
+    saved = json.loads((tmp_path / sweep_mod.CONFIG_NAME).read_text())
+    assert saved["format"] == "gym_transfer.experiments.SweepConfig" and saved["version"] == 1
+    merged = SweepConfig.from_dict(saved["config"])
+    assert merged.grid == (60, 80, 100)  # sorted union
+    assert merged.seeds == (3, 1, 2)  # first seen first
+    assert merged.methods == ("random-uniform", "random-episodes")
+    assert merged.result_key() == first.result_key()
+
+
+def test_the_result_names_its_files_and_its_wall_time(tmp_path):
+    t0 = time.perf_counter()
+    res = run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
+    elapsed = time.perf_counter() - t0
+    assert res.out_dir == tmp_path and res.csv_path == tmp_path / "results.csv"
+    assert 0 < res.wall_time_s <= elapsed
+    assert res.n_executed == 2 and res.n_skipped == 0 and res.n_failed == 0
+
+
+@pytest.fixture
+def failing_method():
+    reason = "deliberate failure " + "x" * 400  # longer than the 300 characters a warning keeps
+
+    def boom(ctx):
+        raise RuntimeError(reason)
+
+    register_method("test-fails-long", boom, kind="baseline", description="always fails", overwrite=True)
+    try:
+        yield "test-fails-long"
+    finally:
+        _REGISTRY.pop("test-fails-long", None)
+
+
+def test_every_failed_run_is_counted_and_warned_at_the_callers_line(tmp_path, failing_method):
+    cfg = SweepConfig(**{**CHEAP, "methods": (failing_method,)})
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = run_sweep(cfg, tmp_path, verbose=0)
+    assert res.n_failed == 2 and res.n_executed == 2
+    failed = [w for w in rec if issubclass(w.category, RuntimeWarning) and "failed:" in str(w.message)]
+    assert len(failed) == 2
+    rows = {run_key(r): r for r in res.rows}
+    for w in failed:
+        key = next(k for k in rows if str(w.message).startswith(f"run {k} failed: "))
+        assert str(w.message) == f"run {key} failed: {rows[key]['error'][:300]}"
+        assert len(rows[key]["error"]) > 300
+        assert w.filename == __file__  # the user's line, not the package's
+
+
+def test_the_progress_bar_counts_each_run_once_and_shows_the_last(tmp_path, capsys):
+    run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=1)
+    err = capsys.readouterr().err
+    last = err.replace("\r", "\n").strip().splitlines()[-1]
+    assert last.startswith("runs: 100%") and "| 2/2 [" in last
+    assert "random-uniform n=" in last and " steps" in last
+
+
+def test_a_backend_that_cannot_stream_runs_in_chunks_and_gives_the_same_rows(tmp_path):
+    cfg = SweepConfig(**{**CHEAP, "grid": (60, 70, 80)})
+    one = run_sweep(cfg, tmp_path / "one", n_jobs=1, verbose=0)
+    chunked = run_sweep(cfg, tmp_path / "mp", n_jobs=2, backend="multiprocessing", verbose=0)
+    assert chunked.n_executed == 3 and chunked.n_failed == 0
+    assert _comparable(chunked.rows) == _comparable(one.rows)
+
+
+def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_line(tmp_path, monkeypatch):
+    def no_artefacts(config, out_dir, seed):
+        raise RuntimeError("no χ today")
+
+    monkeypatch.setattr(sweep_mod, "build_seed_artefacts", no_artefacts)
+    cfg = SweepConfig(**{**CHEAP, "methods": ("trlspi-nearest", "random-uniform")})
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = run_sweep(cfg, tmp_path, verbose=0)
+    seed_warnings = [w for w in rec if str(w.message) == "artefacts of seed 0 failed: RuntimeError: no χ today"]
+    assert len(seed_warnings) == 1 and seed_warnings[0].filename == __file__
+    assert res.n_failed == 2  # the two TrLSPI runs; the baseline runs without artefacts
+    errors = {run_key(r): r["error"] for r in res.rows}
+    assert errors == {("trlspi-nearest", 60, 0): "artefacts of seed 0 failed: RuntimeError: no χ today",
+                      ("trlspi-nearest", 80, 0): "artefacts of seed 0 failed: RuntimeError: no χ today",
+                      ("random-uniform", 60, 0): "", ("random-uniform", 80, 0): ""}
