@@ -10,14 +10,16 @@ here, so no χ is fit.
 from __future__ import annotations
 
 import json
+import os
 import time
 import warnings
+from pathlib import Path
 
 import pytest
 
 import gym_transfer.experiments.sweep as sweep_mod
 from gym_transfer.experiments import SweepConfig, register_method, run_sweep
-from gym_transfer.experiments.methods import _REGISTRY
+from gym_transfer.experiments.methods import _REGISTRY, random_method
 from gym_transfer.experiments.records import run_key
 
 TIMING = {"lspi_time_s", "sample_time_s", "chi_fit_time_s", "eval_time_s", "run_time_s"}
@@ -121,12 +123,38 @@ def test_the_progress_bar_counts_each_run_once_and_shows_the_last(tmp_path, caps
     assert "random-uniform n=" in last and " steps" in last
 
 
-def test_a_backend_that_cannot_stream_runs_in_chunks_and_gives_the_same_rows(tmp_path):
-    cfg = SweepConfig(**{**CHEAP, "grid": (60, 70, 80)})
-    one = run_sweep(cfg, tmp_path / "one", n_jobs=1, verbose=0)
-    chunked = run_sweep(cfg, tmp_path / "mp", n_jobs=2, backend="multiprocessing", verbose=0)
-    assert chunked.n_executed == 3 and chunked.n_failed == 0
-    assert _comparable(chunked.rows) == _comparable(one.rows)
+def test_verbose_0_prints_nothing(tmp_path, capsys):
+    run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
+    assert capsys.readouterr().err == ""
+
+
+_UNIFORM = random_method("uniform")
+
+
+def _uniform_noting_its_process(ctx):
+    """random-uniform, leaving a file named after the process that ran it (module level: pickled by name)."""
+    (Path(os.environ["GYM_TRANSFER_TEST_PIDS"]) / f"{os.getpid()}-{ctx.n_samples}").touch()
+    return _UNIFORM(ctx)
+
+
+def test_a_backend_that_cannot_stream_runs_in_chunks_in_workers_and_gives_the_same_rows(tmp_path, monkeypatch):
+    register_method("test-uniform-pid", _uniform_noting_its_process, kind="baseline", description="notes its pid",
+                    overwrite=True)
+    try:
+        cfg = SweepConfig(**{**CHEAP, "methods": ("test-uniform-pid",), "grid": (60, 70, 80)})
+        pids = {}
+        for name, kwargs in (("one", {"n_jobs": 1}), ("mp", {"n_jobs": 2, "backend": "multiprocessing"})):
+            (tmp_path / f"pids-{name}").mkdir()
+            monkeypatch.setenv("GYM_TRANSFER_TEST_PIDS", str(tmp_path / f"pids-{name}"))
+            res = run_sweep(cfg, tmp_path / name, verbose=0, **kwargs)
+            assert res.n_executed == 3 and res.n_failed == 0
+            pids[name] = ({int(p.name.split("-")[0]) for p in (tmp_path / f"pids-{name}").iterdir()}, res.rows)
+        assert pids["one"][0] == {os.getpid()}
+        assert os.getpid() not in pids["mp"][0]  # n_jobs=2 ran them in worker processes
+        assert len(list((tmp_path / "pids-mp").iterdir())) == 3
+        assert _comparable(pids["mp"][1]) == _comparable(pids["one"][1])
+    finally:
+        _REGISTRY.pop("test-uniform-pid", None)
 
 
 def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_line(tmp_path, monkeypatch):
