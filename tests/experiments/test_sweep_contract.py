@@ -157,7 +157,7 @@ def test_a_backend_that_cannot_stream_runs_in_chunks_in_workers_and_gives_the_sa
         _REGISTRY.pop("test-uniform-pid", None)
 
 
-def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_line(tmp_path, monkeypatch):
+def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_line(tmp_path, monkeypatch, capsys):
     def no_artefacts(config, out_dir, seed):
         raise RuntimeError("no χ today")
 
@@ -165,7 +165,10 @@ def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_lin
     cfg = SweepConfig(**{**CHEAP, "methods": ("trlspi-nearest", "random-uniform")})
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        res = run_sweep(cfg, tmp_path, verbose=0)
+        res = run_sweep(cfg, tmp_path, verbose=1)
+    bars = capsys.readouterr().err.replace("\r", "\n").splitlines()
+    seed_bar = [b for b in bars if b.startswith("π*_s and χ per seed:")]
+    assert seed_bar and seed_bar[-1].startswith("π*_s and χ per seed: 100%") and "| 1/1 [" in seed_bar[-1]
     seed_warnings = [w for w in rec if str(w.message) == "artefacts of seed 0 failed: RuntimeError: no χ today"]
     assert len(seed_warnings) == 1 and seed_warnings[0].filename == __file__
     assert res.n_failed == 2  # the two TrLSPI runs; the baseline runs without artefacts
@@ -173,3 +176,19 @@ def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_lin
     assert errors == {("trlspi-nearest", 60, 0): "artefacts of seed 0 failed: RuntimeError: no χ today",
                       ("trlspi-nearest", 80, 0): "artefacts of seed 0 failed: RuntimeError: no χ today",
                       ("random-uniform", 60, 0): "", ("random-uniform", 80, 0): ""}
+
+
+@pytest.mark.parametrize("n_jobs", [0, True, "2", 1.5, None])
+def test_n_jobs_must_be_a_non_zero_int(tmp_path, n_jobs):
+    with pytest.raises(ValueError) as err:
+        run_sweep(SweepConfig(**CHEAP), tmp_path, n_jobs=n_jobs, verbose=0)
+    assert str(err.value) == f"The 'n_jobs' parameter of run_sweep must be a non-zero int. Got {n_jobs!r} instead."
+    assert not (tmp_path / "config.json").exists()
+
+
+def test_the_defaults_warn_nothing(tmp_path):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
+    assert res.n_failed == 0
+    assert [str(w.message) for w in rec if issubclass(w.category, (FutureWarning, DeprecationWarning))] == []
