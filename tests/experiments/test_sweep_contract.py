@@ -9,8 +9,10 @@ here, so no χ is fit.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import re
 import time
 import warnings
 from pathlib import Path
@@ -113,6 +115,7 @@ def test_every_failed_run_is_counted_and_warned_at_the_callers_line(tmp_path, fa
         assert str(w.message) == f"run {key} failed: {rows[key]['error'][:300]}"
         assert len(rows[key]["error"]) > 300
         assert w.filename == __file__  # the user's line, not the package's
+        assert w.category is RuntimeWarning
 
 
 def test_the_progress_bar_counts_each_run_once_and_shows_the_last(tmp_path, capsys):
@@ -143,7 +146,8 @@ def test_a_backend_that_cannot_stream_runs_in_chunks_in_workers_and_gives_the_sa
     try:
         cfg = SweepConfig(**{**CHEAP, "methods": ("test-uniform-pid",), "grid": (60, 70, 80)})
         pids = {}
-        for name, kwargs in (("one", {"n_jobs": 1}), ("mp", {"n_jobs": 2, "backend": "multiprocessing"})):
+        for name, kwargs in (("one", {"n_jobs": 1}), ("mp", {"n_jobs": 2, "backend": "multiprocessing"}),
+                             ("threads", {"n_jobs": 2, "backend": "threading"})):
             (tmp_path / f"pids-{name}").mkdir()
             monkeypatch.setenv("GYM_TRANSFER_TEST_PIDS", str(tmp_path / f"pids-{name}"))
             res = run_sweep(cfg, tmp_path / name, verbose=0, **kwargs)
@@ -152,6 +156,8 @@ def test_a_backend_that_cannot_stream_runs_in_chunks_in_workers_and_gives_the_sa
         assert pids["one"][0] == {os.getpid()}
         assert os.getpid() not in pids["mp"][0]  # n_jobs=2 ran them in worker processes
         assert len(list((tmp_path / "pids-mp").iterdir())) == 3
+        assert pids["threads"][0] == {os.getpid()}  # the threading backend, as asked: threads of this process
+        assert _comparable(pids["threads"][1]) == _comparable(pids["one"][1])
         assert _comparable(pids["mp"][1]) == _comparable(pids["one"][1])
     finally:
         _REGISTRY.pop("test-uniform-pid", None)
@@ -171,6 +177,7 @@ def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_lin
     assert seed_bar and seed_bar[-1].startswith("π*_s and χ per seed: 100%") and "| 1/1 [" in seed_bar[-1]
     seed_warnings = [w for w in rec if str(w.message) == "artefacts of seed 0 failed: RuntimeError: no χ today"]
     assert len(seed_warnings) == 1 and seed_warnings[0].filename == __file__
+    assert seed_warnings[0].category is RuntimeWarning
     assert res.n_failed == 2  # the two TrLSPI runs; the baseline runs without artefacts
     errors = {run_key(r): r["error"] for r in res.rows}
     assert errors == {("trlspi-nearest", 60, 0): "artefacts of seed 0 failed: RuntimeError: no χ today",
@@ -192,3 +199,77 @@ def test_the_defaults_warn_nothing(tmp_path):
         res = run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
     assert res.n_failed == 0
     assert [str(w.message) for w in rec if issubclass(w.category, (FutureWarning, DeprecationWarning))] == []
+
+
+def _failing_artefacts(config, out_dir, seed):
+    raise RuntimeError("no χ today")
+
+
+def test_failed_artefacts_quietly_at_verbose_0_and_in_chunks_on_a_non_streaming_backend(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sweep_mod, "build_seed_artefacts", _failing_artefacts)  # forked workers inherit it
+    cfg = SweepConfig(**{**CHEAP, "methods": ("trlspi-nearest",), "seeds": (0, 1, 2)})
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = run_sweep(cfg, tmp_path, n_jobs=2, backend="multiprocessing", verbose=0)
+    assert capsys.readouterr().err == ""
+    assert res.n_failed == 6
+    assert sorted(str(w.message) for w in rec if "artefacts of seed" in str(w.message)) == [
+        f"artefacts of seed {s} failed: RuntimeError: no χ today" for s in (0, 1, 2)]
+
+
+def test_resume_false_names_the_backup_by_its_time(tmp_path):
+    cfg = SweepConfig(**CHEAP)
+    run_sweep(cfg, tmp_path, verbose=0)
+    run_sweep(cfg, tmp_path, resume=False, verbose=0)
+    names = [p.name for p in tmp_path.glob("results.csv.*")]
+    assert len(names) == 1 and re.fullmatch(r"results\.csv\.\d{8}-\d{6}\.bak", names[0]), names
+
+
+def test_a_missing_nested_out_dir_is_created(tmp_path):
+    out = tmp_path / "a" / "b" / "c"
+    res = run_sweep(SweepConfig(**CHEAP), out, verbose=0)
+    assert (out / "results.csv").exists() and res.n_executed == 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"backend": "nope"}, "The 'backend' parameter of run_sweep must be one of {backends}. Got 'nope' instead."),
+        ({"scheduler": "tcp://x:1"},
+         "The 'scheduler' parameter of run_sweep must be given only with backend='dask'. Got 'tcp://x:1' instead."),
+        ({"threads_per_run": 0}, "The 'threads_per_run' parameter of run_sweep must be an int >= 1. Got 0 instead."),
+    ],
+)
+def test_bad_arguments_are_refused_with_the_whole_message(tmp_path, kwargs, message):
+    with pytest.raises(ValueError) as err:
+        run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0, **kwargs)
+    assert str(err.value) == message.format(backends=sweep_mod.available_backends())
+
+
+def test_threads_per_run_none_is_accepted_and_other_values_warn_that_they_do_nothing(tmp_path):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        a = run_sweep(SweepConfig(**CHEAP), tmp_path / "none", threads_per_run=None, verbose=0)
+        b = run_sweep(SweepConfig(**CHEAP), tmp_path / "two", threads_per_run=2, verbose=0)
+    assert a.n_failed == 0 and b.n_failed == 0
+    future = [w for w in rec if issubclass(w.category, FutureWarning)]
+    assert [str(w.message) for w in future] == [
+        "The 'threads_per_run' parameter of run_sweep has no effect and will be removed: every computation runs "
+        "on one BLAS / torch thread so that results do not depend on it. Got 2."]
+    assert _comparable(a.rows) == _comparable(b.rows)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="dask.distributed not installed")
+def test_a_dask_scheduler_address_is_the_cluster_connected_to(tmp_path, monkeypatch):
+    import distributed
+
+    class Connected(Exception):
+        pass
+
+    def client(*args, **kwargs):
+        raise Connected(args)
+
+    monkeypatch.setattr(distributed, "Client", client)
+    with pytest.raises(Connected) as got:
+        run_sweep(SweepConfig(**CHEAP), tmp_path, backend="dask", scheduler="tcp://127.0.0.1:1", verbose=0)
+    assert got.value.args[0] == ("tcp://127.0.0.1:1",)
