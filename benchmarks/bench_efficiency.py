@@ -488,8 +488,9 @@ def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simul
     Returns
     -------
     list of dict
-        One per (pair, range): ``pair``, ``sets`` ("0–15", "16–79", "0–79") and, per ratio of
-        :data:`RATIOS`, its :func:`ratio_rows` row (statistic "mean").
+        One per (pair, range): ``pair``, ``sets`` ("0–15", "16–79", "0–79"), ``fresh`` (True
+        for the sets after the first ``first``) and, per ratio of :data:`RATIOS`, its
+        :func:`ratio_rows` row (statistic "mean").
     """
     out = []
     for pair in PAIRS:
@@ -501,7 +502,7 @@ def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simul
             sub = [r for r in runs if lo <= int(r["rep"]) < hi]
             rows = {r["ratio"]: r for r in ratio_rows(sub, pair, mode, stats=("mean",))}
             if rows:
-                out.append({"pair": pair, "sets": f"{lo}–{hi - 1}", **rows})
+                out.append({"pair": pair, "sets": f"{lo}–{hi - 1}", "fresh": lo >= first, **rows})
     return out
 
 
@@ -607,8 +608,7 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
                   "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |"]
         for r in ranges:
             e = r["efficiency"]
-            fresh = not r["sets"].startswith("0–")
-            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['sets']}{' (*fresh*)' if fresh else ''} | "
+            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['sets']}{' (*fresh*)' if r['fresh'] else ''} | "
                          f"{e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
                          + f" | {status(e)} |")

@@ -157,7 +157,8 @@ def test_by_set_range_splits_the_first_sets_from_the_fresh_ones() -> None:
     runs = _runs({s: {"comparator": list(rng.uniform(100, 3000, 6)), "learned": list(rng.uniform(100, 3000, 6))}
                   for s in range(5)})
     rows = [r for r in be.by_set_range(runs, first=2) if r["pair"] == "psu-to-psu"]
-    assert [(r["sets"], r["efficiency"]["reps_per_seed"]) for r in rows] == [("0–1", "2"), ("2–5", "4"), ("0–5", "6")]
+    assert [(r["sets"], r["fresh"], r["efficiency"]["reps_per_seed"]) for r in rows] == [
+        ("0–1", False, "2"), ("2–5", True, "4"), ("0–5", False, "6")]
 
     def value(lo: int, hi: int) -> float:
         sub = [r for r in runs if lo <= int(r["rep"]) < hi]
