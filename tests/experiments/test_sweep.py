@@ -9,6 +9,7 @@ import math
 import shutil
 
 import pytest
+from _sweep_rows import comparable
 
 import gym_transfer.experiments.sweep as sweep_mod
 from gym_transfer.experiments import (
@@ -22,9 +23,6 @@ from gym_transfer.experiments import (
 from gym_transfer.experiments.methods import _REGISTRY, random_method
 from gym_transfer.experiments.pipeline import artefact_dir
 
-# timing columns differ between two identical runs; everything else must not
-TIMING = {"lspi_time_s", "sample_time_s", "chi_fit_time_s", "eval_time_s", "run_time_s"}
-
 BASELINES = ("random-uniform", "random-episodes")
 METHODS = (*BASELINES, "trlspi-nearest", "trlspi-simulate")
 # χ small enough to fit in about a second
@@ -33,12 +31,6 @@ TINY = dict(
     n_source=300, n_target=200, sarsa_episodes=20,
     mapping_kwargs={"n_atoms": 20, "n_pseudo_inputs": 20, "gp_max_iter": 20, "sc_max_iter": 5},
 )
-
-
-def _comparable(rows):
-    return sorted(
-        (tuple((k, r[k]) for k in COLUMNS if k not in TIMING) for r in rows), key=lambda t: t[:3]
-    )
 
 
 @pytest.fixture(scope="module")
@@ -162,9 +154,9 @@ THREADED = [
 def test_same_seeds_same_rows(tiny_sweep, tmp_path):
     cfg, _, res = tiny_sweep
     again = run_sweep(cfg, tmp_path, n_jobs=2, backend="threading", verbose=0)
-    assert _comparable(again.rows) == _comparable(res.rows)
+    assert comparable(again.rows) == comparable(res.rows)
     other = run_sweep(cfg.replace(base_seed=1), tmp_path / "other", verbose=0)
-    assert _comparable(other.rows) != _comparable(res.rows)
+    assert comparable(other.rows) != comparable(res.rows)
 
 
 def test_failed_run_is_recorded_and_retried(tmp_path):
@@ -218,4 +210,4 @@ def test_tiny_sweep_on_a_local_dask_cluster(tiny_sweep, tmp_path):
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, Client(cluster):
         on_dask = run_sweep(cfg, tmp_path, backend="dask", verbose=0)
     assert on_dask.n_executed == 16 and on_dask.n_failed == 0
-    assert _comparable(on_dask.rows) == _comparable(res.rows)
+    assert comparable(on_dask.rows) == comparable(res.rows)

@@ -18,19 +18,15 @@ import warnings
 from pathlib import Path
 
 import pytest
+from _sweep_rows import comparable
 
 import gym_transfer.experiments.sweep as sweep_mod
 from gym_transfer.experiments import SweepConfig, register_method, run_sweep
 from gym_transfer.experiments.methods import _REGISTRY, random_method
 from gym_transfer.experiments.records import run_key
 
-TIMING = {"lspi_time_s", "sample_time_s", "chi_fit_time_s", "eval_time_s", "run_time_s"}
 CHEAP = dict(methods=("random-uniform",), grid=(60, 80), seeds=(0,), n_eval_episodes=2, max_control_steps=50,
              n_source=300, n_target=200, sarsa_episodes=20)
-
-
-def _comparable(rows):
-    return sorted(tuple(sorted((k, v) for k, v in r.items() if k not in TIMING)) for r in rows)
 
 
 def test_plan_runs_puts_the_largest_sample_count_first():
@@ -157,17 +153,18 @@ def test_a_backend_that_cannot_stream_runs_in_chunks_in_workers_and_gives_the_sa
         assert os.getpid() not in pids["mp"][0]  # n_jobs=2 ran them in worker processes
         assert len(list((tmp_path / "pids-mp").iterdir())) == 3
         assert pids["threads"][0] == {os.getpid()}  # the threading backend, as asked: threads of this process
-        assert _comparable(pids["threads"][1]) == _comparable(pids["one"][1])
-        assert _comparable(pids["mp"][1]) == _comparable(pids["one"][1])
+        assert comparable(pids["threads"][1]) == comparable(pids["one"][1])
+        assert comparable(pids["mp"][1]) == comparable(pids["one"][1])
     finally:
         _REGISTRY.pop("test-uniform-pid", None)
 
 
-def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_line(tmp_path, monkeypatch, capsys):
-    def no_artefacts(config, out_dir, seed):
-        raise RuntimeError("no χ today")
+def _failing_artefacts(config, out_dir, seed):
+    raise RuntimeError("no χ today")
 
-    monkeypatch.setattr(sweep_mod, "build_seed_artefacts", no_artefacts)
+
+def test_a_seed_whose_artefacts_fail_fails_its_runs_and_warns_at_the_callers_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sweep_mod, "build_seed_artefacts", _failing_artefacts)
     cfg = SweepConfig(**{**CHEAP, "methods": ("trlspi-nearest", "random-uniform")})
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
@@ -199,10 +196,6 @@ def test_the_defaults_warn_nothing(tmp_path):
         res = run_sweep(SweepConfig(**CHEAP), tmp_path, verbose=0)
     assert res.n_failed == 0
     assert [str(w.message) for w in rec if issubclass(w.category, (FutureWarning, DeprecationWarning))] == []
-
-
-def _failing_artefacts(config, out_dir, seed):
-    raise RuntimeError("no χ today")
 
 
 def test_failed_artefacts_quietly_at_verbose_0_and_in_chunks_on_a_non_streaming_backend(tmp_path, monkeypatch, capsys):
@@ -256,7 +249,7 @@ def test_threads_per_run_none_is_accepted_and_other_values_warn_that_they_do_not
     assert [str(w.message) for w in future] == [
         "The 'threads_per_run' parameter of run_sweep has no effect and will be removed: every computation runs "
         "on one BLAS / torch thread so that results do not depend on it. Got 2."]
-    assert _comparable(a.rows) == _comparable(b.rows)
+    assert comparable(a.rows) == comparable(b.rows)
 
 
 @pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="dask.distributed not installed")

@@ -7,13 +7,12 @@ import contextlib
 import numpy as np
 import pytest
 import torch
+from _sweep_rows import TIMING
 from threadpoolctl import threadpool_limits
 
 from gym_transfer.experiments import COLUMNS, SweepConfig, read_rows, run_sweep
 from gym_transfer.experiments.pipeline import artefact_dir
 from gym_transfer.mapping.spgp import SparseGP
-
-TIMING = {"lspi_time_s", "sample_time_s", "chi_fit_time_s", "eval_time_s", "run_time_s"}
 
 
 @contextlib.contextmanager
