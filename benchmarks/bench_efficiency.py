@@ -478,12 +478,42 @@ def by_seed_count(runs: list[dict[str, str]], first: int = 20, mode: str = "simu
     return out
 
 
-def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simulate") -> list[dict[str, Any]]:
+def by_seed_block(runs: list[dict[str, str]], first: int = 40, mode: str = "simulate") -> list[dict[str, Any]]:
+    """Ratios of means on seeds ``0 … first − 1``, on the seeds after them, and on all.
+
+    The pre-registered view of a pair extended by new seeds (new fits, new held-out sets):
+    the seeds ``first …`` are fresh data, so a criterion applied to them alone is not another
+    look at the first ones. Only pairs with seeds beyond ``first`` get rows.
+
+    Returns
+    -------
+    list of dict
+        One per (pair, block): ``pair``, ``seeds`` ("0–39", "40–99", "0–99"), ``fresh`` (True
+        for the seeds after the first ``first``) and, per ratio of :data:`RATIOS`, its
+        :func:`ratio_rows` row (statistic "mean").
+    """
+    out = []
+    for pair in PAIRS:
+        have = {int(r["seed"]) for r in runs if r["pair"] == pair and r["mode"] == mode}
+        if not have or max(have) < first:
+            continue
+        top = max(have) + 1
+        for lo, hi in ((0, first), (first, top), (0, top)):
+            rows = {r["ratio"]: r for r in ratio_rows(runs, pair, mode, seeds=set(range(lo, hi)) & have,
+                                                      stats=("mean",))}
+            if rows:
+                out.append({"pair": pair, "seeds": f"{lo}–{hi - 1}", "fresh": lo >= first, **rows})
+    return out
+
+
+def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simulate",
+                 seeds: set[int] | None = None) -> list[dict[str, Any]]:
     """Ratios of means on held-out sets ``0 … first − 1``, on the sets after them, and on all.
 
     The pre-registered view of a pair extended by more sets on the same fits: its sets
     ``first …`` are fresh data, so a criterion applied to them alone is not a second look at
-    the first ones. Only pairs with more than ``first`` sets get rows.
+    the first ones. Only pairs with more than ``first`` sets get rows. ``seeds`` restricts the
+    view to the seeds that plan extended (default: all).
 
     Returns
     -------
@@ -494,13 +524,14 @@ def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simul
     """
     out = []
     for pair in PAIRS:
-        reps = {int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode}
+        reps = {int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode
+                and (seeds is None or int(r["seed"]) in seeds)}
         if not reps or max(reps) < first:
             continue
         top = max(reps) + 1
         for lo, hi in ((0, first), (first, top), (0, top)):
             sub = [r for r in runs if lo <= int(r["rep"]) < hi]
-            rows = {r["ratio"]: r for r in ratio_rows(sub, pair, mode, stats=("mean",))}
+            rows = {r["ratio"]: r for r in ratio_rows(sub, pair, mode, seeds=seeds, stats=("mean",))}
             if rows:
                 out.append({"pair": pair, "sets": f"{lo}–{hi - 1}", "fresh": lo >= first, **rows})
     return out
@@ -598,17 +629,31 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
             e = r["efficiency"]
             lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['seeds']} | {e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS) + " |")
-    ranges = by_set_range(runs)
+    ranges = by_set_range(runs, seeds=set(range(40)))
     if ranges:
-        lines += ["", "## The first 16 held-out sets and the sets added after them (TrLSPI simulate)", "",
+        lines += ["", "## The first 16 held-out sets and the sets added after them (TrLSPI simulate, seeds 0–39)", "",
                   "Ratio of means [95 % paired BCa bootstrap over seeds] on the same fits and seeds, restricted by "
                   "held-out set. The sets after the first 16 are fresh data: a plan that adds them judges the goal "
-                  "on them alone (the row marked *fresh*).", "",
+                  "on them alone (the row marked *fresh*). Seeds 0–39 only, the seeds that plan extended.", "",
                   "| pair | sets | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " | efficiency ≥ 0.9 |",
                   "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |"]
         for r in ranges:
             e = r["efficiency"]
             lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['sets']}{' (*fresh*)' if r['fresh'] else ''} | "
+                         f"{e['n_seeds']} × {e['reps_per_seed']} | "
+                         + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
+                         + f" | {status(e)} |")
+    blocks = by_seed_block(runs)
+    if blocks:
+        lines += ["", "## The first 40 seeds and the seeds added after them (TrLSPI simulate)", "",
+                  "Ratio of means [95 % paired BCa bootstrap over seeds], restricted by seed. The seeds after the "
+                  "first 40 are fresh data (new fits, new held-out sets): a plan that adds them judges the goal on "
+                  "them alone (the row marked *fresh*). The rows with seeds 0–39 include data looked at before.", "",
+                  "| pair | seeds | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " | efficiency ≥ 0.9 |",
+                  "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |"]
+        for r in blocks:
+            e = r["efficiency"]
+            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['seeds']}{' (*fresh*)' if r['fresh'] else ''} | "
                          f"{e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
                          + f" | {status(e)} |")

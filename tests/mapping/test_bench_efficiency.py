@@ -172,6 +172,39 @@ def test_by_set_range_splits_the_first_sets_from_the_fresh_ones() -> None:
     assert [r for r in be.by_set_range(runs, first=6) if r["pair"] == "psu-to-psu"] == []
 
 
+def test_by_set_range_restricted_to_seeds_uses_only_those_seeds() -> None:
+    rng = np.random.default_rng(4)
+    runs = _runs({s: {"comparator": list(rng.uniform(100, 3000, 4)), "learned": list(rng.uniform(100, 3000, 4))}
+                  for s in range(6)})
+    rows = [r for r in be.by_set_range(runs, first=2, seeds={0, 1, 2}) if r["pair"] == "psu-to-psu"]
+    assert [(r["sets"], r["efficiency"]["n_seeds"]) for r in rows] == [("0–1", 3), ("2–3", 3), ("0–3", 3)]
+    sub = [r for r in runs if int(r["rep"]) >= 2]
+    _, M = be.paired_means(sub, "psu-to-psu", "simulate", seeds={0, 1, 2})
+    assert rows[1]["efficiency"]["value"] == pytest.approx(float(M["learned"].mean() / M["comparator"].mean()))
+    allseeds = [r for r in be.by_set_range(runs, first=2) if r["pair"] == "psu-to-psu"]
+    assert allseeds[1]["efficiency"]["n_seeds"] == 6
+    assert allseeds[1]["efficiency"]["value"] != pytest.approx(rows[1]["efficiency"]["value"])
+
+
+def test_by_seed_block_splits_the_first_seeds_from_the_fresh_ones() -> None:
+    rng = np.random.default_rng(5)
+    runs = _runs({s: {"comparator": list(rng.uniform(100, 3000, 2)), "learned": list(rng.uniform(100, 3000, 2))}
+                  for s in range(9)})
+    rows = [r for r in be.by_seed_block(runs, first=4) if r["pair"] == "psu-to-psu"]
+    assert [(r["seeds"], r["fresh"], r["efficiency"]["n_seeds"]) for r in rows] == [
+        ("0–3", False, 4), ("4–8", True, 5), ("0–8", False, 9)]
+
+    def value(seeds: set[int]) -> float:
+        _, M = be.paired_means(runs, "psu-to-psu", "simulate", seeds=seeds)
+        return float(M["learned"].mean() / M["comparator"].mean())
+
+    for r, seeds in zip(rows, (set(range(4)), set(range(4, 9)), set(range(9))), strict=True):
+        assert r["efficiency"]["value"] == pytest.approx(value(seeds))
+    assert len({round(r["efficiency"]["value"], 9) for r in rows}) == 3
+    # a pair with no seed beyond `first` has no such view
+    assert [r for r in be.by_seed_block(runs, first=9) if r["pair"] == "psu-to-psu"] == []
+
+
 # ------------------------------------------------------------------ fits and arms
 def _fit(pair: str, seed: int, matrix: np.ndarray, sym: str, rev: str = "r1", offset: Any = None) -> dict[str, str]:
     d = matrix.shape[0]
