@@ -79,6 +79,7 @@ RATIOS = {"efficiency": ("learned", "learned χ ÷ T∘χ* (the efficiency)"),
 THETA = 2  # the pole angle's index in both source tasks (PoleSwingUp and CartPole: x, ẋ, θ, θ̇)
 N_HELD = 2000
 N_EVAL = 10
+CAP = 3000  # PoleSwingUp-v0's max_episode_steps: a run at CAP balanced in every evaluation episode
 METHOD = "dynamics"
 OUT = Path("results/mapping")
 #: The dynamics learner's code: a commit touching these makes a fit stale (it is refit).
@@ -446,6 +447,36 @@ def narrowing(runs: list[dict[str, str]], mode: str = "simulate") -> list[dict[s
     return out
 
 
+def cap_shares(runs: list[dict[str, str]], pair: str, mode: str = "simulate",
+               seeds: set[int] | None = None) -> dict[str, tuple[int, float, float]]:
+    """Per arm, how much of its mean comes from runs at the cap (every evaluation episode balanced).
+
+    On the paired runs (the seeds and, per seed, the sets every arm has; see :func:`paired_means`).
+
+    Returns
+    -------
+    dict
+        Arm -> (number of runs, share of runs with ``control_steps >= CAP``, share of the arm's
+        total control steps that those runs carry). Empty without data.
+    """
+    vals: dict[tuple[str, int], dict[int, float]] = {}
+    for r in runs:
+        s = int(r["seed"])
+        if r["pair"] == pair and r["mode"] == mode and r["arm"] in ARMS and (seeds is None or s in seeds):
+            vals.setdefault((r["arm"], s), {})[int(r["rep"])] = float(r["control_steps"])
+    if not vals:
+        return {}
+    common = set.intersection(*({s for (a, s) in vals if a == arm} for arm in ARMS))
+    out: dict[str, tuple[int, float, float]] = {}
+    for arm in ARMS:
+        x = np.array([vals[(arm, s)][k] for s in sorted(common)
+                      for k in sorted(set.intersection(*(set(vals[(a, s)]) for a in ARMS)))])
+        if x.size:
+            at = x >= CAP
+            out[arm] = (int(x.size), float(at.mean()), float(x[at].sum() / max(x.sum(), 1e-12)))
+    return out
+
+
 def _fmt(pt: float, lo: float, hi: float) -> str:
     return f"{pt:.2f} [{lo:.2f}, {hi:.2f}]" if math.isfinite(lo) else f"{pt:.2f}"
 
@@ -657,6 +688,22 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
                          f"{e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
                          + f" | {status(e)} |")
+    cap_rows = []
+    for pair in PAIRS:
+        have = {int(r["seed"]) for r in runs if r["pair"] == pair and r["mode"] == "simulate"}
+        spans = [(0, 40), (40, max(have) + 1)] if have and max(have) >= 40 else []
+        for first, stop in [(0, max(have, default=-1) + 1), *spans]:
+            got = cap_shares(runs, pair, seeds=set(range(first, stop)) & have)
+            if got:
+                cap_rows.append(f"| {PAIR_LABELS[pair]} | {first}–{stop - 1} | " + " | ".join(
+                    f"{100 * got[a][1]:.1f} % ({100 * got[a][2]:.0f} %)" for a in ARMS) + f" | {got[ARMS[0]][0]} |")
+    if cap_rows:
+        lines += ["", "## Runs at the cap (TrLSPI simulate)", "",
+                  f"Share of each arm's runs that balanced for all {N_EVAL} evaluation episodes ({CAP:,} steps), and "
+                  "in brackets the share of the arm's total control steps those runs carry. Descriptive, on the "
+                  "paired runs; not part of any criterion.", "",
+                  "| pair | seeds | " + " | ".join(ARM_LABELS[a] for a in ARMS) + " | runs per arm |",
+                  "| --- | --- |" + " --- |" * len(ARMS) + " --- |", *cap_rows]
     lines += ["", "## The learned mappings", "",
               "| pair | seeds | min R² over state dims (mean, min) | symmetry chosen | fit CPU s (median) |",
               "| --- | --- | --- | --- | --- |"]

@@ -205,6 +205,18 @@ def test_by_seed_block_splits_the_first_seeds_from_the_fresh_ones() -> None:
     assert [r for r in be.by_seed_block(runs, first=9) if r["pair"] == "psu-to-psu"] == []
 
 
+def test_cap_shares_counts_the_runs_at_the_cap_on_the_paired_runs() -> None:
+    runs = _runs({0: {"comparator": [3000, 100, 3000, 100], "learned": [3000, 100, 100, 100]},
+                  1: {"comparator": [200, 200, 200, 200], "learned": [3000, 200, 200, 200]}})
+    runs.append(_row("psu-to-psu", 1, 4, "learned", 3000))  # a set the comparator lacks: not paired, not counted
+    got = be.cap_shares(runs, "psu-to-psu")
+    assert got["comparator"] == (8, pytest.approx(2 / 8), pytest.approx(6000 / 7000))
+    assert got["learned"] == (8, pytest.approx(2 / 8), pytest.approx(6000 / 6900))
+    assert be.cap_shares(runs, "psu-to-psu", seeds={1})["learned"] == (4, pytest.approx(0.25),
+                                                                       pytest.approx(3000 / 3600))
+    assert be.cap_shares(runs, "cartpole-to-psu") == {}
+
+
 # ------------------------------------------------------------------ fits and arms
 def _fit(pair: str, seed: int, matrix: np.ndarray, sym: str, rev: str = "r1", offset: Any = None) -> dict[str, str]:
     d = matrix.shape[0]
