@@ -345,8 +345,9 @@ def _plot_controlled_efficiency(ax: Any, xs: np.ndarray) -> None:
         return
     px, v, lo, hi, design = zip(*pts, strict=True)
     ax.errorbar(px, v, yerr=[np.subtract(v, lo), np.subtract(hi, v)], fmt="D", ms=6, capsize=3, color="tab:blue",
-                markeredgecolor="k", label=f"dynamics-consistent, controlled design (efficiency.md; seeds × sets "
-                f"{'/'.join(sorted(set(design)))})")
+                markeredgecolor="k", label="dynamics-consistent, controlled design (efficiency.md)")
+    for x, y, d in zip(px, v, design, strict=True):  # each pair's seeds × held-out sets, beside its diamond
+        ax.annotate(d, (x, y), xytext=(5, 5), textcoords="offset points", fontsize=7)
 
 
 _METHOD_ORDER = [*MAPPING_METHODS, "reference"]
