@@ -54,6 +54,7 @@ import math  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -79,6 +80,10 @@ RATIOS = {"efficiency": ("learned", "learned χ ÷ T∘χ* (the efficiency)"),
 THETA = 2  # the pole angle's index in both source tasks (PoleSwingUp and CartPole: x, ẋ, θ, θ̇)
 N_HELD = 2000
 N_EVAL = 10
+#: How often the efficiency goal was judged on a pair with the current learner's fits (on (c): 20 and
+#: 40 seeds, sets 16–79, seeds 40–99; efficiency.md). A fresh seed block's row also gives the
+#: efficiency's interval at 1 − 0.05 / looks (Bonferroni over those looks).
+LOOKS = {"cartpole-to-psu": 4}
 CAP = 3000  # PoleSwingUp-v0's max_episode_steps: a run at CAP balanced in every evaluation episode
 METHOD = "dynamics"
 OUT = Path("results/mapping")
@@ -277,8 +282,9 @@ def _iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
     return trim_mean(x, 0.25, axis=axis)  # type: ignore[no-any-return]
 
 
-def ratio_ci(num: np.ndarray, den: np.ndarray, stat: str, seed: int = 0) -> tuple[float, float, float]:
-    """Ratio of means (or IQMs) of per-seed values, with a paired 95 % BCa bootstrap over seeds."""
+def ratio_ci(num: np.ndarray, den: np.ndarray, stat: str, seed: int = 0,
+             level: float = 0.95) -> tuple[float, float, float]:
+    """Ratio of means (or IQMs) of per-seed values, with a paired BCa bootstrap over seeds (``level``: 95 %)."""
     from scipy.stats import bootstrap
 
     f = np.mean if stat == "mean" else _iqm
@@ -291,11 +297,11 @@ def ratio_ci(num: np.ndarray, den: np.ndarray, stat: str, seed: int = 0) -> tupl
         return point, math.nan, math.nan
     with warnings.catch_warnings():  # BCa's degenerate-data warning: handled by the fallback below
         warnings.simplefilter("ignore")
-        res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
+        res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=level,
                         method="BCa", random_state=np.random.default_rng(seed))
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     if not (math.isfinite(lo) and math.isfinite(hi)):  # BCa degenerates on ties: fall back to percentile
-        res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=0.95,
+        res = bootstrap((num, den), ratio, paired=True, vectorized=True, n_resamples=9999, confidence_level=level,
                         method="percentile", random_state=np.random.default_rng(seed))
         lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return point, lo, hi
@@ -509,6 +515,25 @@ def by_seed_count(runs: list[dict[str, str]], first: int = 20, mode: str = "simu
     return out
 
 
+def _split_view(runs: list[dict[str, str]], key: str, first: int, mode: str,
+                seeds: set[int] | None) -> list[dict[str, Any]]:
+    """Rows of :func:`by_seed_block` (``key="seed"``) and :func:`by_set_range` (``key="rep"``)."""
+    label = "seeds" if key == "seed" else "sets"
+    out = []
+    for pair in PAIRS:
+        have = {int(r[key]) for r in runs if r["pair"] == pair and r["mode"] == mode
+                and (seeds is None or int(r["seed"]) in seeds)}
+        if not have or max(have) < first:
+            continue
+        top = max(have) + 1
+        for lo, hi in ((0, first), (first, top), (0, top)):
+            sub = [r for r in runs if lo <= int(r[key]) < hi]
+            rows = {r["ratio"]: r for r in ratio_rows(sub, pair, mode, seeds=seeds, stats=("mean",))}
+            if rows:
+                out.append({"pair": pair, label: f"{lo}–{hi - 1}", "fresh": lo >= first, **rows})
+    return out
+
+
 def by_seed_block(runs: list[dict[str, str]], first: int = 40, mode: str = "simulate") -> list[dict[str, Any]]:
     """Ratios of means on seeds ``0 … first − 1``, on the seeds after them, and on all.
 
@@ -523,18 +548,7 @@ def by_seed_block(runs: list[dict[str, str]], first: int = 40, mode: str = "simu
         for the seeds after the first ``first``) and, per ratio of :data:`RATIOS`, its
         :func:`ratio_rows` row (statistic "mean").
     """
-    out = []
-    for pair in PAIRS:
-        have = {int(r["seed"]) for r in runs if r["pair"] == pair and r["mode"] == mode}
-        if not have or max(have) < first:
-            continue
-        top = max(have) + 1
-        for lo, hi in ((0, first), (first, top), (0, top)):
-            rows = {r["ratio"]: r for r in ratio_rows(runs, pair, mode, seeds=set(range(lo, hi)) & have,
-                                                      stats=("mean",))}
-            if rows:
-                out.append({"pair": pair, "seeds": f"{lo}–{hi - 1}", "fresh": lo >= first, **rows})
-    return out
+    return _split_view(runs, "seed", first, mode, None)
 
 
 def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simulate",
@@ -553,19 +567,7 @@ def by_set_range(runs: list[dict[str, str]], first: int = 16, mode: str = "simul
         for the sets after the first ``first``) and, per ratio of :data:`RATIOS`, its
         :func:`ratio_rows` row (statistic "mean").
     """
-    out = []
-    for pair in PAIRS:
-        reps = {int(r["rep"]) for r in runs if r["pair"] == pair and r["mode"] == mode
-                and (seeds is None or int(r["seed"]) in seeds)}
-        if not reps or max(reps) < first:
-            continue
-        top = max(reps) + 1
-        for lo, hi in ((0, first), (first, top), (0, top)):
-            sub = [r for r in runs if lo <= int(r["rep"]) < hi]
-            rows = {r["ratio"]: r for r in ratio_rows(sub, pair, mode, seeds=seeds, stats=("mean",))}
-            if rows:
-                out.append({"pair": pair, "sets": f"{lo}–{hi - 1}", "fresh": lo >= first, **rows})
-    return out
+    return _split_view(runs, "rep", first, mode, seeds)
 
 
 def reproduced(fits: list[dict[str, str]], all_fits: list[dict[str, str]]) -> dict[str, dict[str, tuple[int, int]]]:
@@ -660,34 +662,20 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
             e = r["efficiency"]
             lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['seeds']} | {e['n_seeds']} × {e['reps_per_seed']} | "
                          + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS) + " |")
-    ranges = by_set_range(runs, seeds=set(range(40)))
-    if ranges:
-        lines += ["", "## The first 16 held-out sets and the sets added after them (TrLSPI simulate, seeds 0–39)", "",
-                  "Ratio of means [95 % paired BCa bootstrap over seeds] on the same fits and seeds, restricted by "
-                  "held-out set. The sets after the first 16 are fresh data: a plan that adds them judges the goal "
-                  "on them alone (the row marked *fresh*). Seeds 0–39 only, the seeds that plan extended.", "",
-                  "| pair | sets | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " | efficiency ≥ 0.9 |",
-                  "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |"]
-        for r in ranges:
-            e = r["efficiency"]
-            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['sets']}{' (*fresh*)' if r['fresh'] else ''} | "
-                         f"{e['n_seeds']} × {e['reps_per_seed']} | "
-                         + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
-                         + f" | {status(e)} |")
-    blocks = by_seed_block(runs)
-    if blocks:
-        lines += ["", "## The first 40 seeds and the seeds added after them (TrLSPI simulate)", "",
-                  "Ratio of means [95 % paired BCa bootstrap over seeds], restricted by seed. The seeds after the "
-                  "first 40 are fresh data (new fits, new held-out sets): a plan that adds them judges the goal on "
-                  "them alone (the row marked *fresh*). The rows with seeds 0–39 include data looked at before.", "",
-                  "| pair | seeds | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " | efficiency ≥ 0.9 |",
-                  "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |"]
-        for r in blocks:
-            e = r["efficiency"]
-            lines.append(f"| {PAIR_LABELS[r['pair']]} | {r['seeds']}{' (*fresh*)' if r['fresh'] else ''} | "
-                         f"{e['n_seeds']} × {e['reps_per_seed']} | "
-                         + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
-                         + f" | {status(e)} |")
+    lines += _split_table(
+        by_set_range(runs, seeds=set(range(40))), "sets", status,
+        "## The first 16 held-out sets and the sets added after them (TrLSPI simulate, seeds 0–39)",
+        "Ratio of means [95 % paired BCa bootstrap over seeds] on the same fits and seeds, restricted by held-out "
+        "set. The sets after the first 16 are fresh data: a plan that adds them judges the goal on them alone (the "
+        "row marked *fresh*). Seeds 0–39 only, the seeds that plan extended.")
+    lines += _split_table(
+        by_seed_block(runs), "seeds", status,
+        "## The first 40 seeds and the seeds added after them (TrLSPI simulate)",
+        "Ratio of means [95 % paired BCa bootstrap over seeds], restricted by seed. The seeds after the first 40 are "
+        "fresh data (new fits, new held-out sets): a plan that adds them judges the goal on them alone (the row "
+        "marked *fresh*). The rows with seeds 0–39 include data looked at before. The last column is the fresh "
+        "row's efficiency interval at 1 − 0.05 / k, Bonferroni over the k times the goal was judged on the pair "
+        "with these fits (`LOOKS`).", runs=runs)
     cap_rows = []
     for pair in PAIRS:
         have = {int(r["seed"]) for r in runs if r["pair"] == pair and r["mode"] == "simulate"}
@@ -729,6 +717,41 @@ def _write_md(table: list[dict[str, Any]], steps: dict[Any, Any], fits: list[dic
                      f"{e[2] - e[1]:.2f} | {_fmt(*c)} | {c[2] - c[1]:.2f} |")
     lines += ["", f"![transfer efficiency](efficiency{TAG}.png)", ""]
     md.write_text("\n".join(lines) + "\n")
+
+
+def _split_table(rows: list[dict[str, Any]], label: str, status: Callable[[dict[str, Any]], str], title: str,
+                 intro: str,
+                 runs: list[dict[str, str]] | None = None) -> list[str]:
+    """A :func:`by_set_range` or :func:`by_seed_block` view as markdown ([] without rows).
+
+    With ``runs``, a last column gives each fresh row's efficiency at the Bonferroni level of
+    :data:`LOOKS` (recomputed from ``runs`` on that row's seeds).
+    """
+    if not rows:
+        return []
+    extra = runs is not None
+    lines = ["", title, "", intro, "",
+             f"| pair | {label} | seeds × sets | " + " | ".join(RATIOS[k][1] for k in RATIOS) + " | efficiency ≥ 0.9 |"
+             + (" efficiency, Bonferroni over the looks |" if extra else ""),
+             "| --- | --- | --- |" + " --- |" * len(RATIOS) + " --- |" + (" --- |" if extra else "")]
+    for r in rows:
+        e = r["efficiency"]
+        line = (f"| {PAIR_LABELS[r['pair']]} | {r[label]}{' (*fresh*)' if r['fresh'] else ''} | "
+                f"{e['n_seeds']} × {e['reps_per_seed']} | "
+                + " | ".join(_fmt(r[k]["value"], r[k]["ci_low"], r[k]["ci_high"]) for k in RATIOS)
+                + f" | {status(e)} |")
+        if runs is not None:
+            k = LOOKS.get(r["pair"], 1)
+            cell = "–"
+            if r["fresh"]:
+                lo, hi = (int(x) for x in r[label].split("–"))
+                _, M = paired_means(runs, r["pair"], "simulate", seeds=set(range(lo, hi + 1)))
+                level = 1 - 0.05 / k
+                cell = f"{100 * level:.2f} % ({k} looks): " + _fmt(*ratio_ci(M["learned"], M["comparator"], "mean",
+                                                                             level=level))
+            line += f" {cell} |"
+        lines.append(line)
+    return lines
 
 
 def _tick(idx: dict[Any, dict[str, Any]], pair: str, mode: str) -> str:

@@ -217,6 +217,25 @@ def test_cap_shares_counts_the_runs_at_the_cap_on_the_paired_runs() -> None:
     assert be.cap_shares(runs, "cartpole-to-psu") == {}
 
 
+def test_seed_block_table_gives_the_fresh_rows_bonferroni_interval(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(6)
+    runs = _runs({s: {"comparator": list(rng.uniform(100, 3000, 3)), "learned": list(rng.uniform(100, 3000, 3))}
+                  for s in range(12)})
+    monkeypatch.setattr(be, "LOOKS", {"psu-to-psu": 4})
+    rows = [r for r in be.by_seed_block(runs, first=5) if r["pair"] == "psu-to-psu"]
+    lines = be._split_table(rows, "seeds", lambda e: "s", "## T", "intro", runs=runs)
+    body = [x for x in lines if x.startswith("| (a)")]
+    assert len(body) == 3 and body[0].endswith("| – |") and body[2].endswith("| – |")
+    _, M = be.paired_means(runs, "psu-to-psu", "simulate", seeds=set(range(5, 12)))
+    wide = be.ratio_ci(M["learned"], M["comparator"], "mean", level=1 - 0.05 / 4)
+    narrow = be.ratio_ci(M["learned"], M["comparator"], "mean")
+    assert body[1].endswith(f"| 98.75 % (4 looks): {be._fmt(*wide)} |")
+    assert wide[1] < narrow[1] and wide[2] > narrow[2]  # the corrected interval is the wider one
+    # without runs there is no such column
+    assert all(x.count("|") == body[0].count("|") - 1 for x in be._split_table(rows, "seeds", lambda e: "s", "## T",
+                                                                            "intro") if x.startswith("| (a)"))
+
+
 # ------------------------------------------------------------------ fits and arms
 def _fit(pair: str, seed: int, matrix: np.ndarray, sym: str, rev: str = "r1", offset: Any = None) -> dict[str, str]:
     d = matrix.shape[0]
