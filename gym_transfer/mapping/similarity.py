@@ -190,6 +190,13 @@ def assign_nearest(
     Returns
     -------
     ndarray of shape (n,), int
+
+    Notes
+    -----
+    Candidates at exactly the same distance from a query are interchangeable: which of them
+    a query gets (or proposes, or, with ``k_nearest > 1``, which of those tied at the k-th
+    place enter its draw) is unspecified, though the same for the same inputs. Only the
+    proposers' ties have a rule (lowest query index).
     """
     Q = np.asarray(queries, dtype=np.float64)
     C = np.asarray(candidates, dtype=np.float64)
