@@ -339,21 +339,33 @@ def paired_means(runs: list[dict[str, str]], pair: str, mode: str, arms: tuple[s
     means : dict
         Arm -> ndarray of shape (len(seeds),), aligned on ``seeds``.
     """
+    paired = paired_runs(runs, pair, mode, arms, seeds)
+    kept = sorted(paired)
+    return kept, {a: np.array([float(np.mean(paired[s][a])) for s in kept]) for a in arms}
+
+
+def paired_runs(runs: list[dict[str, str]], pair: str, mode: str, arms: tuple[str, ...] = ARMS,
+                seeds: set[int] | None = None) -> dict[int, dict[str, np.ndarray]]:
+    """Each seed's control steps per arm on the held-out sets every arm has (the pairing of :func:`paired_means`).
+
+    Returns
+    -------
+    dict
+        Seed -> arm -> ndarray of shape (sets,), the sets in ascending order, the same for every
+        arm of the seed. Only seeds that every arm has, with at least one common set.
+    """
     vals: dict[tuple[str, int], dict[int, float]] = {}
     for r in runs:
         s = int(r["seed"])
         if r["pair"] == pair and r["mode"] == mode and r["arm"] in arms and (seeds is None or s in seeds):
             vals.setdefault((r["arm"], s), {})[int(r["rep"])] = float(r["control_steps"])
     common = set.intersection(*({s for (a, s) in vals if a == arm} for arm in arms))
-    kept: list[int] = []
-    means: dict[str, list[float]] = {a: [] for a in arms}
+    out: dict[int, dict[str, np.ndarray]] = {}
     for s in sorted(common):
         reps = sorted(set.intersection(*(set(vals[(a, s)]) for a in arms)))
         if reps:
-            kept.append(s)
-            for a in arms:
-                means[a].append(float(np.mean([vals[(a, s)][k] for k in reps])))
-    return kept, {a: np.array(v) for a, v in means.items()}
+            out[s] = {a: np.array([vals[(a, s)][k] for k in reps]) for a in arms}
+    return out
 
 
 def ratio_rows(runs: list[dict[str, str]], pair: str, mode: str, seeds: set[int] | None = None,
@@ -465,21 +477,14 @@ def cap_shares(runs: list[dict[str, str]], pair: str, mode: str = "simulate",
         Arm -> (number of runs, share of runs with ``control_steps >= CAP``, share of the arm's
         total control steps that those runs carry). Empty without data.
     """
-    vals: dict[tuple[str, int], dict[int, float]] = {}
-    for r in runs:
-        s = int(r["seed"])
-        if r["pair"] == pair and r["mode"] == mode and r["arm"] in ARMS and (seeds is None or s in seeds):
-            vals.setdefault((r["arm"], s), {})[int(r["rep"])] = float(r["control_steps"])
-    if not vals:
+    paired = paired_runs(runs, pair, mode, seeds=seeds)
+    if not paired:
         return {}
-    common = set.intersection(*({s for (a, s) in vals if a == arm} for arm in ARMS))
     out: dict[str, tuple[int, float, float]] = {}
     for arm in ARMS:
-        x = np.array([vals[(arm, s)][k] for s in sorted(common)
-                      for k in sorted(set.intersection(*(set(vals[(a, s)]) for a in ARMS)))])
-        if x.size:
-            at = x >= CAP
-            out[arm] = (int(x.size), float(at.mean()), float(x[at].sum() / max(x.sum(), 1e-12)))
+        x = np.concatenate([paired[s][arm] for s in sorted(paired)])
+        at = x >= CAP
+        out[arm] = (int(x.size), float(at.mean()), float(x[at].sum() / max(x.sum(), 1e-12)))
     return out
 
 
